@@ -1,0 +1,194 @@
+"""Command-line interface: ``ropearm simulate``, ``ropearm preset``, ``ropearm build``."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from pathlib import Path
+from typing import Any
+
+from ..model.errors import ModelError
+
+
+def _clean(obj: Any) -> Any:
+    """JSON-safe: NaN and inf become null."""
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {k: _clean(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_clean(v) for v in obj]
+    return obj
+
+
+def print_json(obj: Any) -> None:
+    print(json.dumps(_clean(obj), indent=2))
+
+
+def _load_json(path: str, what: str) -> Any:
+    try:
+        return json.loads(Path(path).read_text())
+    except OSError as exc:
+        raise ModelError(what, f"cannot read {path!r}: {exc.strerror}") from exc
+    except json.JSONDecodeError as exc:
+        raise ModelError(what, f"{path!r} is not valid JSON: {exc}") from exc
+
+
+def model_description(args: argparse.Namespace):
+    from ..model.description import ModelDescription
+    from ..model.presets import preset
+
+    if getattr(args, "model", None):
+        return ModelDescription.from_dict(_load_json(args.model, "--model"))
+    return preset(args.preset)
+
+
+def build_model(args: argparse.Namespace):
+    """The compiled model, with a progress bar during a cold build."""
+    from ..compiled import Model
+    from .progress import ProgressBar
+
+    bar = ProgressBar("building", enabled=None if not args.no_progress else False)
+    try:
+        return Model(model_description(args), progress=lambda stage, f: bar(f, stage))
+    finally:
+        bar.close()
+
+
+def cmd_simulate(args: argparse.Namespace) -> int:
+    from ..sim.simulate import simulate
+    from ..sim.state import EXAMPLE1_STATE, initial_state
+    from .progress import ProgressBar
+
+    model = build_model(args)
+    if args.example not in (None, 1):
+        raise ModelError("--example", f"must be 1 here, got {args.example}")
+    spec = dict(EXAMPLE1_STATE)
+    if args.initial_state:
+        spec = _load_json(args.initial_state, "--initial-state")
+    x0 = initial_state(model, spec)
+    inputs = _load_json(args.inputs, "--inputs") if args.inputs else None
+    bar = ProgressBar("simulating", enabled=None if not args.no_progress else False)
+    try:
+        result = simulate(
+            model,
+            x0,
+            t_end=args.t_end,
+            dt=args.dt,
+            inputs=inputs,
+            decimation=args.decimation,
+            method=args.method,
+            progress=lambda f, t: bar(f, f"t = {t:.4g} s"),
+        )
+    finally:
+        bar.close()
+    if args.out:
+        result.save(args.out)
+    if args.csv:
+        result.to_csv(args.csv)
+    summary = result.summary()
+    if args.json:
+        print_json(summary)
+    else:
+        for key, value in summary.items():
+            print(f"{key:32s} {value}")
+    if result.diverged:
+        print(f"ropearm simulate: {result.message}", file=sys.stderr)
+        return 3
+    return 0
+
+
+def cmd_preset(args: argparse.Namespace) -> int:
+    from ..model.presets import PRESETS, preset
+
+    if args.action == "list":
+        for name in sorted(PRESETS):
+            desc = preset(name)
+            print(
+                f"{name:10s} {desc.n_links} links, {len(desc.groups)} groups, "
+                f"{desc.n_ropes} ropes: {desc.description}"
+            )
+        return 0
+    if not args.name:
+        raise ModelError("NAME", f"give a preset name, one of {sorted(PRESETS)}")
+    desc = preset(args.name)
+    if args.json:
+        print(desc.to_json())
+    else:
+        print(f"{desc.name}: {desc.description}")
+        print(
+            f"  {desc.n_links} links in {len(desc.groups)} groups, {desc.n_ropes} ropes, "
+            f"{2 * desc.n_links} joint angles"
+        )
+        print("  (use --json for the full description)")
+    return 0
+
+
+def cmd_build(args: argparse.Namespace) -> int:
+    model = build_model(args)
+    print_json(
+        {
+            "library": str(model.built.path),
+            "key": model.built.key,
+            "topology": model.topology.to_dict(),
+            "meta": model.built.meta,
+        }
+    )
+    return 0
+
+
+def parser() -> argparse.ArgumentParser:
+    from .. import __version__
+
+    p = argparse.ArgumentParser(prog="ropearm", description=__doc__)
+    p.add_argument("--version", action="version", version=f"ropearm {__version__}")
+    sub = p.add_subparsers(dest="command", required=True)
+
+    def model_args(sp: argparse.ArgumentParser) -> None:
+        g = sp.add_mutually_exclusive_group()
+        g.add_argument("--preset", default="paper", help="preset name (default: paper)")
+        g.add_argument("--model", metavar="FILE.json", help="model description file")
+        sp.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+    s = sub.add_parser("simulate", help="run a fixed-step simulation in compiled code")
+    model_args(s)
+    s.add_argument("--example", type=int, help="1: Numerical Example 1 (the default state)")
+    s.add_argument("--dt", type=float, default=3e-4, help="step (s), default 3e-4")
+    s.add_argument("--t-end", type=float, default=1.0, help="simulated time (s), default 1")
+    s.add_argument("--method", default="rk4", help="euler, rk2, rk3 or rk4 (default)")
+    s.add_argument("--decimation", type=int, default=10, help="keep every N-th step (10)")
+    s.add_argument("--initial-state", metavar="FILE.json", help="initial state fields")
+    s.add_argument("--inputs", metavar="FILE.json", help="input signals (drive laws, wrenches)")
+    s.add_argument("--out", metavar="RUN.npz", help="save the result (.npz with metadata)")
+    s.add_argument("--csv", metavar="RUN.csv", help="export the result as CSV")
+    s.add_argument("--json", action="store_true", help="print one JSON object")
+    s.set_defaults(func=cmd_simulate)
+
+    s = sub.add_parser("preset", help="list or show presets")
+    s.add_argument("action", choices=["list", "show"])
+    s.add_argument("name", nargs="?")
+    s.add_argument("--json", action="store_true", help="print the full model description")
+    s.set_defaults(func=cmd_preset)
+
+    s = sub.add_parser("build", help="generate and compile (or find in the cache) a model")
+    model_args(s)
+    s.set_defaults(func=cmd_build)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parser().parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except ModelError as exc:
+        print(f"ropearm: error: {exc}", file=sys.stderr)
+        return 2
+    except (ValueError, TypeError) as exc:
+        print(f"ropearm: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,267 @@
+/*
+ * ropearm compiled time loop: fixed-step explicit Runge-Kutta integration of the
+ * CasADi-generated right-hand side, input signals evaluated in C, decimated output.
+ *
+ * Everything here is reentrant: no global mutable state; every call allocates its own work
+ * arrays, so one library serves many threads and simulations at once.
+ *
+ * Units: SI. State, input and parameter layouts: ropearm/dynamics/layout.py.
+ */
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "ropearm_derived.h"
+#include "ropearm_ode.h"
+#include "ropearm_outputs.h"
+
+#define RA_TWO_PI 6.283185307179586476925286766559
+
+#define RA_OK 0
+#define RA_NONFINITE 1
+#define RA_ENERGY 2
+#define RA_BADSIGNAL 3
+#define RA_NOMEM 4
+
+/* ---------------------------------------------------------------- input signals */
+/*
+ * A signal table is a flat array: for every input channel, [kind, n, n parameters].
+ *   kind 0 constant: [value]
+ *   kind 1 ramp:     [t_start, t_end, value_start, value_end] (held outside [t_start, t_end])
+ *   kind 2 sine:     [offset, amplitude, frequency_hz, phase_rad]
+ *   kind 3 table:    [m, t_0..t_(m-1), v_0..v_(m-1)] piecewise linear, held outside
+ * Channels: l_drive of every rope (their time derivative gives l_drive_rate), then the
+ * 12 wrench components (platform force, platform torque, tip force, tip torque).
+ */
+static double sig_eval(const double* s, double t, double* rate) {
+  int kind = (int)s[0];
+  const double* a = s + 2;
+  *rate = 0.0;
+  switch (kind) {
+    case 0:
+      return a[0];
+    case 1: {
+      double t0 = a[0], t1 = a[1], v0 = a[2], v1 = a[3];
+      if (t <= t0) return v0;
+      if (t >= t1) return v1;
+      *rate = (v1 - v0) / (t1 - t0);
+      return v0 + (t - t0) * *rate;
+    }
+    case 2: {
+      double w = RA_TWO_PI * a[2];
+      *rate = a[1] * w * cos(w * t + a[3]);
+      return a[0] + a[1] * sin(w * t + a[3]);
+    }
+    case 3: {
+      long m = (long)a[0];
+      const double* ts = a + 1;
+      const double* vs = a + 1 + m;
+      if (t <= ts[0]) return vs[0];
+      if (t >= ts[m - 1]) return vs[m - 1];
+      long lo = 0, hi = m - 1;
+      while (hi - lo > 1) {
+        long mid = (lo + hi) / 2;
+        if (ts[mid] <= t) lo = mid; else hi = mid;
+      }
+      *rate = (vs[hi] - vs[lo]) / (ts[hi] - ts[lo]);
+      return vs[lo] + (t - ts[lo]) * *rate;
+    }
+    default:
+      return NAN;
+  }
+}
+
+/* Offsets of every channel in the signal table; -1 on a malformed table. */
+static int sig_index(const double* sig, long len, long n_channels, long* offsets) {
+  long k = 0;
+  for (long c = 0; c < n_channels; ++c) {
+    if (k + 2 > len) return -1;
+    offsets[c] = k;
+    k += 2 + (long)sig[k + 1];
+  }
+  return k == len ? 0 : -1;
+}
+
+static void inputs_at(const double* sig, const long* offsets, long n_ropes, double t, double* u) {
+  double rate;
+  for (long r = 0; r < n_ropes; ++r) {
+    u[r] = sig_eval(sig + offsets[r], t, &rate);
+    u[n_ropes + r] = rate;
+  }
+  for (long c = 0; c < 12; ++c) u[2 * n_ropes + c] = sig_eval(sig + offsets[n_ropes + c], t, &rate);
+}
+
+/* ---------------------------------------------------------------- generated calls */
+typedef struct {
+  const casadi_real** arg;
+  casadi_real** res;
+  casadi_int* iw;
+  casadi_real* w;
+} ra_work;
+
+static int work_alloc(ra_work* wk) {
+  casadi_int a1, r1, i1, w1, a2, r2, i2, w2, a3, r3, i3, w3;
+  ropearm_ode_work(&a1, &r1, &i1, &w1);
+  ropearm_outputs_work(&a2, &r2, &i2, &w2);
+  ropearm_derived_work(&a3, &r3, &i3, &w3);
+#define RA_MAX3(a, b, c) ((a) > (b) ? ((a) > (c) ? (a) : (c)) : ((b) > (c) ? (b) : (c)))
+  casadi_int na = RA_MAX3(a1, a2, a3), nr = RA_MAX3(r1, r2, r3);
+  casadi_int ni = RA_MAX3(i1, i2, i3), nw = RA_MAX3(w1, w2, w3);
+  wk->arg = (const casadi_real**)malloc(sizeof(casadi_real*) * (size_t)(na + 1));
+  wk->res = (casadi_real**)malloc(sizeof(casadi_real*) * (size_t)(nr + 1));
+  wk->iw = (casadi_int*)malloc(sizeof(casadi_int) * (size_t)(ni + 1));
+  wk->w = (casadi_real*)malloc(sizeof(casadi_real) * (size_t)(nw + 1));
+  return (wk->arg && wk->res && wk->iw && wk->w) ? 0 : -1;
+}
+
+static void work_free(ra_work* wk) {
+  free(wk->arg);
+  free(wk->res);
+  free(wk->iw);
+  free(wk->w);
+}
+
+static void call4(int (*f)(const casadi_real**, casadi_real**, casadi_int*, casadi_real*, int),
+                  ra_work* wk, const double* x, const double* u, const double* p,
+                  const double* d, double* out) {
+  wk->arg[0] = x;
+  wk->arg[1] = u;
+  wk->arg[2] = p;
+  wk->arg[3] = d;
+  wk->res[0] = out;
+  f(wk->arg, wk->res, wk->iw, wk->w, 0);
+}
+
+/* ---------------------------------------------------------------- public API */
+int ropearm_n_x(void) { return (int)ropearm_ode_sparsity_out(0)[0]; }
+int ropearm_n_u(void) { return (int)ropearm_ode_sparsity_in(1)[0]; }
+int ropearm_n_p(void) { return (int)ropearm_ode_sparsity_in(2)[0]; }
+int ropearm_n_d(void) { return (int)ropearm_ode_sparsity_in(3)[0]; }
+int ropearm_n_y(void) { return (int)ropearm_outputs_sparsity_out(0)[0]; }
+
+int ropearm_eval_derived(const double* p, double* d) {
+  ra_work wk;
+  if (work_alloc(&wk)) { work_free(&wk); return RA_NOMEM; }
+  wk.arg[0] = p;
+  wk.res[0] = d;
+  ropearm_derived(wk.arg, wk.res, wk.iw, wk.w, 0);
+  work_free(&wk);
+  return RA_OK;
+}
+
+int ropearm_eval_ode(const double* x, const double* u, const double* p, const double* d,
+                     double* xdot) {
+  ra_work wk;
+  if (work_alloc(&wk)) { work_free(&wk); return RA_NOMEM; }
+  call4(ropearm_ode, &wk, x, u, p, d, xdot);
+  work_free(&wk);
+  return RA_OK;
+}
+
+int ropearm_eval_outputs(const double* x, const double* u, const double* p, const double* d,
+                         double* y) {
+  ra_work wk;
+  if (work_alloc(&wk)) { work_free(&wk); return RA_NOMEM; }
+  call4(ropearm_outputs, &wk, x, u, p, d, y);
+  work_free(&wk);
+  return RA_OK;
+}
+
+/* Inputs u at time t from a signal table (for checks and for the Python side). */
+int ropearm_eval_inputs(const double* sig, long sig_len, long n_ropes, double t, double* u) {
+  long* off = (long*)malloc(sizeof(long) * (size_t)(n_ropes + 12));
+  if (!off) return RA_NOMEM;
+  int bad = sig_index(sig, sig_len, n_ropes + 12, off);
+  if (!bad) inputs_at(sig, off, n_ropes, t, u);
+  free(off);
+  return bad ? RA_BADSIGNAL : RA_OK;
+}
+
+static void normalise_quaternion(double* x) {
+  double n = sqrt(x[3] * x[3] + x[4] * x[4] + x[5] * x[5] + x[6] * x[6]);
+  for (int i = 3; i < 7; ++i) x[i] /= n;
+}
+
+/*
+ * Integrate with the explicit Runge-Kutta tableau (a: s x s row major, b, c) from state x at
+ * time t0 with step dt. Writes n_out samples, each after `decim` steps: time to out_t,
+ * state to out_x (n_x each), outputs to out_y (n_y each). x holds the last state on return.
+ * Stops early with RA_NONFINITE when the state stops being finite or RA_ENERGY when the
+ * total energy (kinetic + elastic, from the outputs) exceeds energy_limit; *n_done is the
+ * number of samples written and *t_stop the time reached.
+ */
+int ropearm_integrate(const double* p, const double* d, double* x, double t0, double dt,
+                      long n_out, long decim, const double* sig, long sig_len, long n_ropes,
+                      int stages, const double* a, const double* b, const double* c,
+                      double energy_limit, double* out_t, double* out_x, double* out_y,
+                      long* n_done, double* t_stop) {
+  const int nx = ropearm_n_x(), nu = ropearm_n_u(), ny = ropearm_n_y();
+  int status = RA_OK;
+  *n_done = 0;
+  *t_stop = t0;
+  long* off = (long*)malloc(sizeof(long) * (size_t)(n_ropes + 12));
+  double* k = (double*)malloc(sizeof(double) * (size_t)(nx * stages));
+  double* xs = (double*)malloc(sizeof(double) * (size_t)nx);
+  double* u = (double*)malloc(sizeof(double) * (size_t)nu);
+  ra_work wk;
+  int wk_bad = work_alloc(&wk);
+  if (!off || !k || !xs || !u || wk_bad) {
+    status = RA_NOMEM;
+    goto done;
+  }
+  if (sig_index(sig, sig_len, n_ropes + 12, off)) {
+    status = RA_BADSIGNAL;
+    goto done;
+  }
+  /* ropearm_outputs layout: kinetic, spring and rope energy sit at fixed offsets from the
+     end (see output_layout): ... ke, spring, rope, linear(3), angular(3), com(3). */
+  const int i_ke = ny - 12;
+  long step = 0;
+  for (long s = 0; s < n_out; ++s) {
+    for (long m = 0; m < decim; ++m, ++step) {
+      double t = t0 + (double)step * dt;
+      for (int i = 0; i < stages; ++i) {
+        for (int j = 0; j < nx; ++j) {
+          double acc = x[j];
+          for (int l = 0; l < i; ++l) acc += dt * a[i * stages + l] * k[l * nx + j];
+          xs[j] = acc;
+        }
+        inputs_at(sig, off, n_ropes, t + c[i] * dt, u);
+        call4(ropearm_ode, &wk, xs, u, p, d, k + i * nx);
+      }
+      for (int j = 0; j < nx; ++j) {
+        double acc = 0.0;
+        for (int i = 0; i < stages; ++i) acc += b[i] * k[i * nx + j];
+        x[j] += dt * acc;
+      }
+      normalise_quaternion(x);
+      for (int j = 0; j < nx; ++j) {
+        if (!isfinite(x[j])) {
+          status = RA_NONFINITE;
+          *t_stop = t0 + (double)(step + 1) * dt;
+          goto done;
+        }
+      }
+    }
+    double t = t0 + (double)step * dt;
+    inputs_at(sig, off, n_ropes, t, u);
+    double* y = out_y + s * ny;
+    call4(ropearm_outputs, &wk, x, u, p, d, y);
+    out_t[s] = t;
+    memcpy(out_x + s * nx, x, sizeof(double) * (size_t)nx);
+    *n_done = s + 1;
+    *t_stop = t;
+    double energy = y[i_ke] + y[i_ke + 1] + y[i_ke + 2];
+    if (!isfinite(energy) || energy > energy_limit) {
+      status = isfinite(energy) ? RA_ENERGY : RA_NONFINITE;
+      goto done;
+    }
+  }
+done:
+  work_free(&wk);
+  free(off);
+  free(k);
+  free(xs);
+  free(u);
+  return status;
+}

@@ -1,0 +1,167 @@
+"""ctypes binding of a compiled model library (generated functions and the C time loop).
+
+Calls release the GIL (ctypes does so for every foreign call), and the C side keeps no global
+mutable state, so one :class:`CompiledLibrary` serves many threads at once.
+"""
+
+from __future__ import annotations
+
+import ctypes
+from pathlib import Path
+
+import numpy as np
+
+_D = ctypes.POINTER(ctypes.c_double)
+_L = ctypes.POINTER(ctypes.c_long)
+
+STATUS = {
+    0: "ok",
+    1: "non-finite state",
+    2: "energy limit exceeded",
+    3: "malformed signal table",
+    4: "out of memory",
+}
+
+
+def _ptr(a: np.ndarray):
+    return a.ctypes.data_as(_D)
+
+
+def _f64(a, n: int | None = None, name: str = "array") -> np.ndarray:
+    arr = np.ascontiguousarray(a, dtype=np.float64).reshape(-1)
+    if n is not None and arr.size != n:
+        raise ValueError(f"{name}: expected {n} values, got {arr.size}")
+    return arr
+
+
+class CompiledLibrary:
+    """One loaded ``libropearm_model.so``."""
+
+    def __init__(self, path: Path) -> None:
+        self.path = Path(path)
+        lib = ctypes.CDLL(str(self.path))
+        self._lib = lib
+        for name in ("ropearm_n_x", "ropearm_n_u", "ropearm_n_p", "ropearm_n_d", "ropearm_n_y"):
+            getattr(lib, name).restype = ctypes.c_int
+        self.nx, self.nu = lib.ropearm_n_x(), lib.ropearm_n_u()
+        self.np, self.nd, self.ny = lib.ropearm_n_p(), lib.ropearm_n_d(), lib.ropearm_n_y()
+        lib.ropearm_eval_derived.argtypes = [_D, _D]
+        lib.ropearm_eval_ode.argtypes = [_D, _D, _D, _D, _D]
+        lib.ropearm_eval_outputs.argtypes = [_D, _D, _D, _D, _D]
+        lib.ropearm_eval_inputs.argtypes = [_D, ctypes.c_long, ctypes.c_long, ctypes.c_double, _D]
+        lib.ropearm_integrate.argtypes = [
+            _D,
+            _D,
+            _D,
+            ctypes.c_double,
+            ctypes.c_double,
+            ctypes.c_long,
+            ctypes.c_long,
+            _D,
+            ctypes.c_long,
+            ctypes.c_long,
+            ctypes.c_int,
+            _D,
+            _D,
+            _D,
+            ctypes.c_double,
+            _D,
+            _D,
+            _D,
+            _L,
+            _D,
+        ]
+        for name in (
+            "ropearm_eval_derived",
+            "ropearm_eval_ode",
+            "ropearm_eval_outputs",
+            "ropearm_eval_inputs",
+            "ropearm_integrate",
+        ):
+            getattr(lib, name).restype = ctypes.c_int
+
+    def _check(self, status: int, what: str) -> None:
+        if status != 0:
+            raise RuntimeError(f"{what}: {STATUS.get(status, status)}")
+
+    def derived(self, p: np.ndarray) -> np.ndarray:
+        p = _f64(p, self.np, "p")
+        d = np.empty(self.nd)
+        self._check(self._lib.ropearm_eval_derived(_ptr(p), _ptr(d)), "derived")
+        return d
+
+    def ode(self, x, u, p, d) -> np.ndarray:
+        x, u = _f64(x, self.nx, "x"), _f64(u, self.nu, "u")
+        p, d = _f64(p, self.np, "p"), _f64(d, self.nd, "d")
+        out = np.empty(self.nx)
+        self._check(
+            self._lib.ropearm_eval_ode(_ptr(x), _ptr(u), _ptr(p), _ptr(d), _ptr(out)), "ode"
+        )
+        return out
+
+    def outputs(self, x, u, p, d) -> np.ndarray:
+        x, u = _f64(x, self.nx, "x"), _f64(u, self.nu, "u")
+        p, d = _f64(p, self.np, "p"), _f64(d, self.nd, "d")
+        out = np.empty(self.ny)
+        self._check(
+            self._lib.ropearm_eval_outputs(_ptr(x), _ptr(u), _ptr(p), _ptr(d), _ptr(out)), "outputs"
+        )
+        return out
+
+    def inputs(self, table: np.ndarray, n_ropes: int, t: float) -> np.ndarray:
+        table = _f64(table)
+        u = np.empty(self.nu)
+        self._check(
+            self._lib.ropearm_eval_inputs(_ptr(table), table.size, n_ropes, float(t), _ptr(u)),
+            "inputs",
+        )
+        return u
+
+    def integrate(
+        self,
+        p,
+        d,
+        x,
+        t0: float,
+        dt: float,
+        n_out: int,
+        decim: int,
+        table: np.ndarray,
+        n_ropes: int,
+        tableau,
+        energy_limit: float,
+    ):
+        """Run ``n_out * decim`` steps in C. Returns (status, n_done, t_stop, t, X, Y); ``x``
+        (float64, contiguous) is updated in place to the last state."""
+        a, b, c = (_f64(v) for v in tableau)
+        stages = b.size
+        out_t = np.empty(n_out)
+        out_x = np.empty((n_out, self.nx))
+        out_y = np.empty((n_out, self.ny))
+        n_done = ctypes.c_long(0)
+        t_stop = ctypes.c_double(0.0)
+        table = _f64(table)
+        status = self._lib.ropearm_integrate(
+            _ptr(p),
+            _ptr(d),
+            _ptr(x),
+            float(t0),
+            float(dt),
+            int(n_out),
+            int(decim),
+            _ptr(table),
+            table.size,
+            n_ropes,
+            stages,
+            _ptr(a),
+            _ptr(b),
+            _ptr(c),
+            float(energy_limit),
+            _ptr(out_t),
+            _ptr(out_x),
+            _ptr(out_y),
+            ctypes.byref(n_done),
+            ctypes.byref(t_stop),
+        )
+        k = n_done.value
+        return status, k, t_stop.value, out_t[:k], out_x[:k], out_y[:k]

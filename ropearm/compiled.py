@@ -1,0 +1,162 @@
+"""The immutable run-time model: a description, its topology, parameters and compiled code.
+
+Like MuJoCo's ``mjModel`` and Pinocchio's ``Model``, a :class:`Model` never changes after it
+is made and holds no simulation state, so one instance serves any number of simulations and
+threads. Changing a number of the description gives a new :class:`Model` that reuses the same
+compiled library (see :meth:`Model.with_description`).
+"""
+
+from __future__ import annotations
+
+import functools
+import threading
+from pathlib import Path
+
+import numpy as np
+
+from .codegen.build import BuiltLibrary, Progress, build_library
+from .codegen.library import CompiledLibrary
+from .dynamics.layout import (
+    Layout,
+    input_layout,
+    output_layout,
+    pack_parameters,
+    parameter_layout,
+    state_layout,
+)
+from .dynamics.topology import Topology
+from .model.description import ModelDescription
+from .model.presets import preset
+
+_LOCK = threading.Lock()
+_LIBRARIES: dict[Path, CompiledLibrary] = {}
+
+
+def _load(built: BuiltLibrary) -> CompiledLibrary:
+    with _LOCK:
+        lib = _LIBRARIES.get(built.path)
+        if lib is None:
+            lib = CompiledLibrary(built.path)
+            _LIBRARIES[built.path] = lib
+        return lib
+
+
+@functools.lru_cache(maxsize=8)
+def symbolic_model(top: Topology):
+    """The expression graph of a topology (built once per process)."""
+    from .dynamics.symbolic import SymbolicModel
+
+    return SymbolicModel(top)
+
+
+class Model:
+    """A compiled manipulator model (immutable)."""
+
+    __slots__ = (
+        "built",
+        "d",
+        "description",
+        "library",
+        "p",
+        "p_layout",
+        "topology",
+        "u_layout",
+        "x_layout",
+        "y_layout",
+    )
+
+    def __init__(
+        self,
+        description: ModelDescription,
+        *,
+        capstan: bool | None = None,
+        progress: Progress | None = None,
+        _built: BuiltLibrary | None = None,
+    ) -> None:
+        if not isinstance(description, ModelDescription):
+            raise TypeError(
+                "description: must be a ModelDescription (use Model.from_preset "
+                "or ModelDescription.from_dict)"
+            )
+        top = Topology.of(description, capstan=capstan)
+        built = _built if _built is not None else build_library(top, progress)
+        lib = _load(built)
+        p = pack_parameters(description, top)
+        p.setflags(write=False)
+        d = lib.derived(p)
+        d.setflags(write=False)
+        for name, value in (
+            ("description", description),
+            ("topology", top),
+            ("built", built),
+            ("library", lib),
+            ("p", p),
+            ("d", d),
+            ("x_layout", state_layout(top)),
+            ("u_layout", input_layout(top)),
+            ("p_layout", parameter_layout(top)),
+            ("y_layout", output_layout(top)),
+        ):
+            object.__setattr__(self, name, value)
+
+    def __setattr__(self, name, value):
+        raise AttributeError("Model is immutable; make a new one with with_description()")
+
+    @classmethod
+    def from_preset(cls, name: str, **kwargs) -> Model:
+        return cls(preset(name), **kwargs)
+
+    def with_description(self, description: ModelDescription) -> Model:
+        """A model with other numbers; reuses this compiled library when the topology matches."""
+        top = Topology.of(description, capstan=self.topology.capstan or None)
+        if top == self.topology:
+            return Model(description, capstan=top.capstan, _built=self.built)
+        return Model(description, capstan=top.capstan)
+
+    # ------------------------------------------------------------------ conveniences
+    @property
+    def name(self) -> str:
+        return self.description.name
+
+    @property
+    def nx(self) -> int:
+        return self.topology.nx
+
+    @property
+    def nu(self) -> int:
+        return self.u_layout.size
+
+    def symbolic(self):
+        """The CasADi expression graph (for analysis; built on first use)."""
+        return symbolic_model(self.topology)
+
+    def zero_input(self) -> np.ndarray:
+        return np.zeros(self.nu)
+
+    def ode(self, x, u=None) -> np.ndarray:
+        """State derivative (compiled), ``u`` defaults to zero input."""
+        return self.library.ode(x, self.zero_input() if u is None else u, self.p, self.d)
+
+    def outputs(self, x, u=None) -> dict[str, np.ndarray]:
+        """Diagnostic outputs by name (compiled), shaped per :func:`output_layout`."""
+        y = self.library.outputs(x, self.zero_input() if u is None else u, self.p, self.d)
+        return unpack_shaped(self.y_layout, y)
+
+    def __repr__(self) -> str:
+        top = self.topology
+        return (
+            f"Model({self.name!r}, links={top.n_links}, groups={top.n_groups}, "
+            f"ropes={top.n_ropes}, capstan={top.capstan}, library={self.built.key})"
+        )
+
+
+def unpack_shaped(layout: Layout, vec: np.ndarray) -> dict[str, np.ndarray]:
+    """Blocks of ``vec`` (last axis) by name, reshaped to their layout shape."""
+    vec = np.asarray(vec)
+    lead = vec.shape[:-1]
+    out = {}
+    for name, (k, shape) in layout.offsets().items():
+        n = int(np.prod(shape))
+        block = vec[..., k : k + n]
+        out[name] = block.reshape(*lead, *shape) if shape not in ((1,),) else block[..., 0]
+    return out

@@ -1,0 +1,217 @@
+"""Named layouts of the flat vectors the generated functions take and give.
+
+* state ``x = [q, v]``: ``q = [r (3, world, m), quat (4, w x y z, platform to world),
+  joint angles (2N, rad: alpha_1, beta_1, alpha_2, ...)]``; ``v = [platform linear velocity of
+  the platform frame origin (3, platform frame, m/s), platform angular velocity (3, platform
+  frame, rad/s), joint rates (2N, rad/s)]``.
+* input ``u = [l_drive (n_ropes, m), l_drive_rate (n_ropes, m/s), platform force (3, world, N),
+  platform torque (3, world, N*m), tip force (3, world, N), tip torque (3, world, N*m)]``.
+  The platform wrench acts at the platform frame origin, the tip wrench at the tip frame
+  origin.
+* parameters ``p``: see :func:`parameter_layout`.
+* outputs ``y``: see :func:`output_layout`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+import numpy as np
+
+from .topology import Topology
+
+
+@dataclass(frozen=True)
+class Layout:
+    """An ordered list of named blocks in one flat vector."""
+
+    blocks: tuple[tuple[str, tuple[int, ...]], ...]
+
+    @property
+    def size(self) -> int:
+        return sum(int(np.prod(s)) for _, s in self.blocks)
+
+    def offsets(self) -> dict[str, tuple[int, tuple[int, ...]]]:
+        out, k = {}, 0
+        for name, shape in self.blocks:
+            out[name] = (k, shape)
+            k += int(np.prod(shape))
+        return out
+
+    def slice(self, name: str) -> slice:
+        k, shape = self.offsets()[name]
+        return slice(k, k + int(np.prod(shape)))
+
+    def shape(self, name: str) -> tuple[int, ...]:
+        return self.offsets()[name][1]
+
+    def pack(self, values: Mapping[str, object]) -> np.ndarray:
+        out = np.zeros(self.size)
+        for name, (k, shape) in self.offsets().items():
+            arr = np.asarray(values[name], dtype=float).reshape(-1)
+            if arr.size != int(np.prod(shape)):
+                raise ValueError(f"{name}: expected {int(np.prod(shape))} values, got {arr.size}")
+            out[k : k + arr.size] = arr
+        return out
+
+    def unpack(self, vec) -> dict[str, object]:
+        """Slices of ``vec`` (numpy or CasADi) by block name, flat."""
+        return {
+            name: vec[k : k + int(np.prod(shape))] for name, (k, shape) in self.offsets().items()
+        }
+
+    def names(self) -> list[str]:
+        """One name per scalar, for example ``links.mass[3]`` or ``tip.com[2]``."""
+        out = []
+        for name, shape in self.blocks:
+            n = int(np.prod(shape))
+            if n == 1 and shape in ((), (1,)):
+                out.append(name)
+            else:
+                out.extend(f"{name}[{i}]" for i in range(n))
+        return out
+
+
+def state_layout(top: Topology) -> Layout:
+    nj = top.n_joints
+    return Layout(
+        (
+            ("position", (3,)),
+            ("quaternion", (4,)),
+            ("joint_angles", (nj,)),
+            ("linear_velocity", (3,)),
+            ("angular_velocity", (3,)),
+            ("joint_rates", (nj,)),
+        )
+    )
+
+
+def input_layout(top: Topology) -> Layout:
+    nr = top.n_ropes
+    return Layout(
+        (
+            ("l_drive", (nr,)),
+            ("l_drive_rate", (nr,)),
+            ("platform_force", (3,)),
+            ("platform_torque", (3,)),
+            ("tip_force", (3,)),
+            ("tip_torque", (3,)),
+        )
+    )
+
+
+def parameter_layout(top: Topology) -> Layout:
+    """Every number of a model description, derived quantities excluded.
+
+    Inertias are packed as (xx, yy, zz, xy, xz, yz) about the centre of mass in the body's
+    frame; ``mount.rotation`` is the 3x3 rotation (row major) of joint 1's frame in the platform
+    frame at zero angles; ``ropes.law`` is 0 for the paper's law and 1 for Hooke's.
+    """
+    n, g, nr = top.n_links, top.n_groups, top.n_ropes
+    npts = sum(len(b) for b in top.rope_bodies)
+    nint = sum(len(b) - 2 for b in top.rope_bodies)
+    return Layout(
+        (
+            ("platform.mass", (1,)),
+            ("platform.com", (3,)),
+            ("platform.inertia", (6,)),
+            ("mount.position", (3,)),
+            ("mount.rotation", (9,)),
+            ("links.length", (n,)),
+            ("links.mass", (n,)),
+            ("links.com", (n, 3)),
+            ("links.inertia", (n, 6)),
+            ("tip.mass", (1,)),
+            ("tip.com", (3,)),
+            ("tip.inertia", (6,)),
+            ("tip.offset", (3,)),
+            ("groups.area", (g,)),
+            ("groups.youngs_modulus", (g,)),
+            ("groups.joint_radius", (g,)),
+            ("groups.spring_length", (g,)),
+            ("groups.damping", (g,)),
+            ("ropes.youngs_modulus", (nr,)),
+            ("ropes.area", (nr,)),
+            ("ropes.pretension", (nr,)),
+            ("ropes.law", (nr,)),
+            ("ropes.velocity_eps", (nr,)),
+            ("ropes.points", (npts, 3)),
+            ("ropes.friction", (max(nint, 0),)),
+            ("angle_eps", (1,)),
+        )
+    )
+
+
+def output_layout(top: Topology) -> Layout:
+    """Diagnostic outputs.
+
+    ``body_position`` / ``body_rotation``: world origin and rotation (body to world, row
+    major) of the platform and every link; ``tip_*``: the tip frame; ``tension``: every
+    division of every rope, from the motor; ``rope_length``: current path length l(q);
+    ``kinetic_energy``, ``spring_energy`` (connecting ropes), ``rope_energy`` (driving ropes,
+    the exact potential of the frictionless force law) in J; ``linear_momentum`` (world,
+    kg*m/s); ``angular_momentum`` about the system's centre of mass (world, kg*m^2/s);
+    ``com`` the system's centre of mass (world, m).
+    """
+    nb = top.n_links + 1
+    return Layout(
+        (
+            ("body_position", (nb, 3)),
+            ("body_rotation", (nb, 9)),
+            ("tip_position", (3,)),
+            ("tip_rotation", (9,)),
+            ("tension", (top.n_divisions,)),
+            ("rope_length", (top.n_ropes,)),
+            ("kinetic_energy", (1,)),
+            ("spring_energy", (1,)),
+            ("rope_energy", (1,)),
+            ("linear_momentum", (3,)),
+            ("angular_momentum", (3,)),
+            ("com", (3,)),
+        )
+    )
+
+
+def _inertia6(m) -> list[float]:
+    m = np.asarray(m, dtype=float)
+    return [m[0, 0], m[1, 1], m[2, 2], m[0, 1], m[0, 2], m[1, 2]]
+
+
+def pack_parameters(model, top: Topology | None = None) -> np.ndarray:
+    """The parameter vector of a :class:`~ropearm.model.ModelDescription`."""
+    from .rotations import quat_to_matrix
+
+    top = top or Topology.of(model)
+    links = model.links
+    conn = [g.connecting_rope for g in model.groups]
+    ropes = model.driving_ropes
+    values = {
+        "platform.mass": model.platform.mass_kg,
+        "platform.com": model.platform.com_m,
+        "platform.inertia": _inertia6(model.platform.inertia_kg_m2),
+        "mount.position": model.mount.position_m,
+        "mount.rotation": quat_to_matrix(np.array(model.mount.quaternion_wxyz)).reshape(-1),
+        "links.length": [lk.length_m for lk in links],
+        "links.mass": [lk.mass_kg for lk in links],
+        "links.com": [lk.com_m for lk in links],
+        "links.inertia": [_inertia6(lk.inertia_kg_m2) for lk in links],
+        "tip.mass": model.tip.mass_kg,
+        "tip.com": model.tip.com_m,
+        "tip.inertia": _inertia6(model.tip.inertia_kg_m2),
+        "tip.offset": model.tip.offset_m,
+        "groups.area": [c.area_m2 for c in conn],
+        "groups.youngs_modulus": [c.youngs_modulus_pa for c in conn],
+        "groups.joint_radius": [c.joint_radius_m for c in conn],
+        "groups.spring_length": [c.length_m for c in conn],
+        "groups.damping": [c.damping_s for c in conn],
+        "ropes.youngs_modulus": [r.youngs_modulus_pa for r in ropes],
+        "ropes.area": [r.area_m2 for r in ropes],
+        "ropes.pretension": [r.pretension_n for r in ropes],
+        "ropes.law": [0.0 if r.law == "paper" else 1.0 for r in ropes],
+        "ropes.velocity_eps": [r.velocity_eps_m_s for r in ropes],
+        "ropes.points": [p.position_m for r in ropes for p in r.points] or np.zeros((0, 3)),
+        "ropes.friction": [f for r in ropes for f in r.friction],
+        "angle_eps": model.angle_eps_rad,
+    }
+    return parameter_layout(top).pack(values)

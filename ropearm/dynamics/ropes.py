@@ -1,0 +1,95 @@
+"""Rope force laws on CasADi SX: connecting ropes (torsion springs) and driving ropes.
+
+Driving rope (MODEL.md section 3), points X_0 (motor exit hole) .. X_n (anchor), division j
+from X_(j-1) to X_j with length l_j and unit vector u_j:
+
+* angle at interior point j: ``theta_j = atan2(sqrt(|u_j x u_(j+1)|^2 + eps^2) - eps,
+  u_j . u_(j+1))`` (eps = ``angle_eps``, keeps derivatives finite when collinear);
+* sliding velocity through hole j, positive towards the motor: ``v_j = l_drive_rate +
+  sum_(i<=j) dl_i/dt`` (rope material speed seen from the motor side; strain rates neglected);
+* capstan: ``T_(j+1) = T_j exp(s_j theta_j)``, ``s_j = -mu_j tanh(v_j / v_eps)``, so
+  ``T_j = c_j T_1``;
+* paper law: ``sum_j T_j l_j / (E A) = l + l_drive - l0`` so ``T_1 = E A max(D, 0) / sum_j
+  c_j l_j``, D = l + l_drive - l0; Hooke's law: the unstretched division lengths are
+  ``l_j l0 / l`` which gives ``T_1 = E A max(D, 0) l / (l0 sum_j c_j l_j)`` (``T = E A D /
+  l0`` without friction);
+* unstretched length from the pretension T0 at the straight configuration (length l_s):
+  paper ``l0 = l_s (1 - T0 / (E A))``, Hooke ``l0 = l_s / (1 + T0 / (E A))``;
+* elastic energy, the exact potential of the frictionless law with a = l0 - l_drive: paper
+  ``E A ((l - a) - a ln(l / a))``, Hooke ``E A (l - a)^2 / (2 l0)``, both 0 when l <= a.
+
+The force of division j on its end points is ``T_j u_j`` at X_(j-1) and ``-T_j u_j`` at X_j
+(virtual work ``-T_j dl_j``); the caller turns them into body wrenches.
+"""
+
+from __future__ import annotations
+
+import itertools
+
+import casadi as ca
+
+SX = ca.SX
+
+
+def regularised_angle(u: SX, w: SX, eps) -> SX:
+    """Angle (rad) between unit vectors u and w, smooth at 0 (bias at most ``eps``)."""
+    cr = ca.cross(u, w)
+    return ca.atan2(ca.sqrt(ca.dot(cr, cr) + eps * eps) - eps, ca.dot(u, w))
+
+
+def unstretched_length(straight_length, ea, pretension, law) -> SX:
+    """l0 (m) from the pretension T0 (N) at the straight configuration."""
+    strain0 = pretension / ea
+    return ca.if_else(
+        law > 0.5, straight_length / (1.0 + strain0), straight_length * (1.0 - strain0)
+    )
+
+
+def rope_tensions(
+    lengths, *, ea, l0, law, l_drive, angles=None, slides=None, friction=None, v_eps=None
+):
+    """Division tensions (N, from the motor) and elastic energy (J) of one driving rope.
+
+    ``angles[j]``/``slides[j]``/``friction[j]`` belong to interior point j+1; without them the
+    rope is frictionless and every division carries the same tension.
+    """
+    n = len(lengths)
+    length = sum(lengths[1:], lengths[0])
+    if angles is None:
+        coeff = [SX(1.0)] * n
+        weighted = length
+    else:
+        coeff = [SX(1.0)]
+        for j in range(n - 1):
+            s = -friction[j] * ca.tanh(slides[j] / v_eps)
+            coeff.append(coeff[-1] * ca.exp(s * angles[j]))
+        weighted = sum((coeff[j] * lengths[j] for j in range(1, n)), lengths[0])
+    stretch = length + l_drive - l0
+    t1 = ea * ca.fmax(stretch, 0.0) / weighted * (1.0 + law * (length / l0 - 1.0))
+    tensions = [coeff[j] * t1 for j in range(n)]
+    a = l0 - l_drive
+    e_paper = ea * (stretch - a * ca.log(length / a))
+    e_hooke = ea * stretch * stretch / (2.0 * l0)
+    energy = ca.if_else(stretch > 0, ca.if_else(law > 0.5, e_hooke, e_paper), 0.0)
+    return tensions, length, energy
+
+
+def connecting_springs(group_links, angles, rates, kc, damping):
+    """Joint torques (N*m) and elastic energy (J) of the connecting ropes.
+
+    ``group_links[g]`` lists the 0-based links of group g; ``angles``/``rates`` are the joint
+    angle and rate lists (index ``2 * link + axis``); ``kc[g]`` the spring stiffness
+    (N*m/rad) and ``damping[g]`` the damping coefficient (s) of group g.
+    """
+    tau = [SX(0.0) for _ in angles]
+    energy = SX(0.0)
+    for g, links in enumerate(group_links):
+        for k0, k1 in itertools.pairwise(links):
+            for axis in (0, 1):
+                i0, i1 = 2 * k0 + axis, 2 * k1 + axis
+                d = angles[i1] - angles[i0]
+                t = kc[g] * (d + damping[g] * (rates[i1] - rates[i0]))
+                tau[i1] = tau[i1] - t
+                tau[i0] = tau[i0] + t
+                energy = energy + 0.5 * kc[g] * d * d
+    return tau, energy

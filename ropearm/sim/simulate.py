@@ -1,0 +1,155 @@
+"""``simulate``: fixed-step explicit Runge-Kutta runs in compiled code.
+
+Python hands the C loop one chunk of output samples at a time (about 20 000 steps), so it is
+called once per chunk, never per right-hand-side evaluation; between chunks it reports
+progress.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from .. import __version__
+from ..compiled import Model
+from ..model import checks as ck
+from .result import SimulationResult
+from .signals import InputSchedule
+from .state import check_state, example1_state
+from .tableaux import tableau
+
+CHUNK_STEPS = 20000
+ProgressFn = Callable[[float, float], None]  # (fraction done, simulated time s)
+
+_STATUS_TEXT = {
+    1: "the state became non-finite",
+    2: "the total energy grew by more than the energy limit factor",
+    3: "the input signal table is malformed",
+    4: "out of memory",
+}
+
+
+def simulate(
+    model: Model,
+    x0: Any = None,
+    *,
+    t_end: float,
+    dt: float,
+    inputs: InputSchedule | dict | None = None,
+    decimation: int = 1,
+    method: str = "rk4",
+    energy_limit_factor: float = 1e3,
+    progress: ProgressFn | None = None,
+) -> SimulationResult:
+    """Integrate ``model`` from ``x0`` (default: Numerical Example 1's state) to ``t_end`` (s).
+
+    ``dt`` is the fixed step (s); when ``t_end`` is not a whole number of steps the last step
+    is shortened to end exactly at ``t_end``. Every ``decimation``-th step is kept (and
+    the last one). ``method`` is an explicit Runge-Kutta method of ``ropearm.sim.tableaux``.
+    The run stops early when the state stops being finite or the total energy exceeds
+    ``energy_limit_factor`` times its initial value (at least 1 J), and the result says so.
+    """
+    if not isinstance(model, Model):
+        raise TypeError("model: must be a ropearm Model")
+    t_end = ck.number("t_end", t_end, lo=0.0, lo_open=True, hi=1e7)
+    dt = ck.number("dt", dt, lo=0.0, lo_open=True, hi=t_end)
+    decimation = ck.integer("decimation", decimation, lo=1, hi=10**9)
+    energy_limit_factor = ck.number(
+        "energy_limit_factor", energy_limit_factor, lo=1.0, lo_open=True
+    )
+    n_steps = math.floor(t_end / dt * (1.0 + 1e-12))
+    last_dt = t_end - n_steps * dt
+    if last_dt <= 1e-9 * dt:
+        last_dt = 0.0
+    tab = tableau(method)
+    sched = InputSchedule.parse(inputs, model.topology.n_ropes)
+    table = sched.encode()
+    x = check_state(model, example1_state(model) if x0 is None else x0)
+    n_ropes = model.topology.n_ropes
+
+    lib = model.library
+    u0 = lib.inputs(table, n_ropes, 0.0)
+    y0 = lib.outputs(x, u0, model.p, model.d)
+    k = model.y_layout.offsets()["kinetic_energy"][0]
+    e0 = float(y0[k] + y0[k + 1] + y0[k + 2])
+    energy_limit = energy_limit_factor * max(abs(e0), 1.0)
+
+    times, states, outs = [np.zeros(1)], [x[None, :].copy()], [y0[None, :]]
+    n_full, rest = divmod(n_steps, decimation)
+    plan = []  # (samples, steps per sample, step size)
+    per_chunk = max(1, CHUNK_STEPS // decimation)
+    left = n_full
+    while left > 0:
+        plan.append((min(per_chunk, left), decimation, dt))
+        left -= plan[-1][0]
+    if rest:
+        plan.append((1, rest, dt))
+    if last_dt:
+        plan.append((1, 1, last_dt))
+    total_steps = n_steps + (1 if last_dt else 0)
+
+    steps, status, t_stop = 0, 0, 0.0
+    cpu0, wall0 = time.process_time(), time.perf_counter()
+    for samples, decim, h in plan:
+        t = steps * dt
+        status, done, t_stop, _, xx, yy = lib.integrate(
+            model.p, model.d, x, t, h, samples, decim, table, n_ropes, tab.arrays(), energy_limit
+        )
+        # times from the step count, so that chunking never accumulates round-off
+        times.append(t_end if h != dt else (steps + decim * np.arange(1, done + 1)) * dt)
+        states.append(xx)
+        outs.append(yy)
+        steps += done * decim
+        if progress is not None:
+            progress(steps / total_steps, min(steps * dt, t_end))
+        if status in (3, 4):
+            raise RuntimeError(f"simulate: {_STATUS_TEXT[status]}")
+        if status != 0:
+            break
+    cpu, wall = time.process_time() - cpu0, time.perf_counter() - wall0
+
+    message = ""
+    if status != 0:
+        hint = ""
+        if status in (1, 2):
+            hint = (
+                f"; dt = {dt:g} s is probably above the {method} stability bound "
+                "beta / (2 pi f_max) (see `ropearm stability`); reduce dt"
+            )
+        message = f"diverged at t = {t_stop:.6g} s: {_STATUS_TEXT.get(status, status)}{hint}"
+        if status in (1, 2):
+            steps = max(steps, math.ceil(t_stop / dt - 1e-9))
+    metadata = {
+        "ropearm_version": __version__,
+        "model": model.description.to_dict(),
+        "topology": model.topology.to_dict(),
+        "settings": {
+            "t_end_s": t_end,
+            "dt_s": dt,
+            "method": method,
+            "decimation": decimation,
+            "energy_limit_factor": energy_limit_factor,
+            "inputs": sched.to_dict(),
+            "initial_state": x0_list(states[0][0]),
+        },
+        "library_key": model.built.key,
+    }
+    return SimulationResult(
+        times=np.concatenate([np.atleast_1d(v) for v in times]),
+        states=np.concatenate(states),
+        outputs=np.concatenate(outs),
+        metadata=metadata,
+        cpu_s=cpu,
+        wall_s=wall,
+        steps=steps,
+        diverged=status in (1, 2),
+        message=message,
+    )
+
+
+def x0_list(x: np.ndarray) -> list[float]:
+    return [float(v) for v in x]
