@@ -99,6 +99,16 @@ class CompiledLibrary:
         )
         return out
 
+    def repeat_ode(self, x, u, p, d, n: int) -> None:
+        """Evaluate the right-hand side ``n`` times in C (benchmarks)."""
+        x, u = _f64(x, self.nx, "x"), _f64(u, self.nu, "u")
+        p, d = _f64(p, self.np, "p"), _f64(d, self.nd, "d")
+        out = np.empty(self.nx)
+        self._check(
+            self._lib.ropearm_repeat_ode(_ptr(x), _ptr(u), _ptr(p), _ptr(d), _ptr(out), int(n)),
+            "repeat_ode",
+        )
+
     def outputs(self, x, u, p, d) -> np.ndarray:
         x, u = _f64(x, self.nx, "x"), _f64(u, self.nu, "u")
         p, d = _f64(p, self.np, "p"), _f64(d, self.nd, "d")

@@ -442,6 +442,19 @@ class ModelDescription:
         return ModelDescription.from_dict(data)
 
     def __post_init__(self) -> None:
+        # direct construction is validated like from_dict (the parts re-parse cheaply)
+        if not isinstance(self.name, str) or not self.name:
+            raise ModelError("name", f"must be a non-empty string, got {self.name!r}")
+        Platform.parse(self.platform.to_dict(), "platform")
+        Mount.parse(self.mount.to_dict(), "mount")
+        if not self.groups:
+            raise ModelError("groups", "must have at least 1 items, got 0")
+        for i, g in enumerate(self.groups):
+            Group.parse(g.to_dict(), f"groups[{i}]")
+        Tip.parse(self.tip.to_dict(), "tip")
+        for i, r in enumerate(self.driving_ropes):
+            DrivingRope.parse(r.to_dict(), f"driving_ropes[{i}]", self.n_bodies)
+        ck.number("angle_eps_rad", self.angle_eps_rad, lo=0.0, lo_open=True, hi=1e-3)
         _check_rope_geometry(self)
 
 

@@ -28,6 +28,7 @@
  * A signal table is a flat array: for every input channel, [kind, n, n parameters].
  *   kind 0 constant: [value]
  *   kind 1 ramp:     [t_start, t_end, value_start, value_end] (held outside [t_start, t_end])
+ *   (rates are right derivatives: at a corner the rate of the segment that starts there)
  *   kind 2 sine:     [offset, amplitude, frequency_hz, phase_rad]
  *   kind 3 table:    [m, t_0..t_(m-1), v_0..v_(m-1)] piecewise linear, held outside
  * Channels: l_drive of every rope (their time derivative gives l_drive_rate), then the
@@ -42,7 +43,7 @@ static double sig_eval(const double* s, double t, double* rate) {
       return a[0];
     case 1: {
       double t0 = a[0], t1 = a[1], v0 = a[2], v1 = a[3];
-      if (t <= t0) return v0;
+      if (t < t0) return v0;
       if (t >= t1) return v1;
       *rate = (v1 - v0) / (t1 - t0);
       return v0 + (t - t0) * *rate;
@@ -56,7 +57,7 @@ static double sig_eval(const double* s, double t, double* rate) {
       long m = (long)a[0];
       const double* ts = a + 1;
       const double* vs = a + 1 + m;
-      if (t <= ts[0]) return vs[0];
+      if (t < ts[0]) return vs[0];
       if (t >= ts[m - 1]) return vs[m - 1];
       long lo = 0, hi = m - 1;
       while (hi - lo > 1) {
@@ -163,6 +164,16 @@ int ropearm_eval_outputs(const double* x, const double* u, const double* p, cons
   ra_work wk;
   if (work_alloc(&wk)) { work_free(&wk); return RA_NOMEM; }
   call4(ropearm_outputs, &wk, x, u, p, d, y);
+  work_free(&wk);
+  return RA_OK;
+}
+
+/* The same right-hand side evaluated n times (for benchmarks: no call overhead). */
+int ropearm_repeat_ode(const double* x, const double* u, const double* p, const double* d,
+                       double* xdot, long n) {
+  ra_work wk;
+  if (work_alloc(&wk)) { work_free(&wk); return RA_NOMEM; }
+  for (long i = 0; i < n; ++i) call4(ropearm_ode, &wk, x, u, p, d, xdot);
   work_free(&wk);
   return RA_OK;
 }

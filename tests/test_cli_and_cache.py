@@ -1,0 +1,133 @@
+"""The command line and the compiled-library cache (content hash, reuse across processes)."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+
+import ropearm
+from ropearm.codegen.build import build_library
+from ropearm.dynamics.topology import Topology
+from ropearm.model import preset
+
+
+def run_cli(*args: str, env: dict | None = None) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-m", "ropearm", *args],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=600,
+    )
+
+
+def test_simulate_json(tmp_path):
+    out = tmp_path / "run.npz"
+    proc = run_cli(
+        "simulate",
+        "--preset",
+        "small",
+        "--example",
+        "1",
+        "--t-end",
+        "0.02",
+        "--dt",
+        "1e-4",
+        "--json",
+        "--out",
+        str(out),
+    )
+    assert proc.returncode == 0, proc.stderr
+    summary = json.loads(proc.stdout)
+    for key in (
+        "cpu_s",
+        "sim_time_s",
+        "steps",
+        "dt",
+        "max_rel_err_linear_momentum",
+        "max_rel_err_angular_momentum",
+        "max_rel_err_energy",
+        "min_tension_n",
+        "max_tension_n",
+        "diverged",
+    ):
+        assert key in summary
+    assert summary["steps"] == 200 and summary["diverged"] is False
+    assert summary["sim_time_s"] == 0.02
+    result = ropearm.SimulationResult.load(out)
+    assert result.times[-1] == summary["sim_time_s"]
+
+
+def test_cli_errors_name_the_field(tmp_path):
+    proc = run_cli("simulate", "--preset", "small", "--dt", "-1", "--json")
+    assert proc.returncode == 2
+    assert "dt: must be in" in proc.stderr
+    bad = preset("small").to_dict()
+    bad["platform"]["mass_kg"] = -3
+    path = tmp_path / "bad.json"
+    path.write_text(json.dumps(bad))
+    proc = run_cli("simulate", "--model", str(path), "--json")
+    assert proc.returncode == 2
+    assert "platform.mass_kg: must be in (0.0, inf), got -3" in proc.stderr
+    proc = run_cli("simulate", "--preset", "nope")
+    assert proc.returncode == 2 and "known presets" in proc.stderr
+
+
+def test_preset_show_json():
+    proc = run_cli("preset", "show", "paper", "--json")
+    assert proc.returncode == 0
+    assert ropearm.ModelDescription.from_dict(json.loads(proc.stdout)) == preset("paper")
+
+
+def test_cache_is_keyed_by_topology_and_reused_across_processes(tmp_path):
+    env = dict(os.environ, ROPEARM_CACHE_DIR=str(tmp_path))
+    script = (
+        "import sys, ropearm; calls = []\n"
+        "m = ropearm.Model(ropearm.preset('small'), progress=lambda s, f: calls.append(s))\n"
+        "print(len(calls), m.built.key)\n"
+    )
+    first = subprocess.run(
+        [sys.executable, "-c", script],
+        env=env,
+        capture_output=True,
+        text=True,
+        check=True,
+        timeout=600,
+    ).stdout.split()
+    second = subprocess.run(
+        [sys.executable, "-c", script],
+        env=env,
+        capture_output=True,
+        text=True,
+        check=True,
+        timeout=600,
+    ).stdout.split()
+    assert int(first[0]) > 0  # a cold build reports progress
+    assert int(second[0]) == 0  # the second process finds it in the cache
+    assert first[1] == second[1]
+    assert (tmp_path / first[1] / "libropearm_model.so").is_file()
+    assert sorted(p.name for p in tmp_path.iterdir() if not p.name.endswith(".lock")) == [first[1]]
+    small = preset("small")
+    heavier = small.replace_values({"platform.mass_kg": 500.0})
+    keys = {Topology.of(d).digest() for d in (small, heavier)}
+    assert len(keys) == 1  # numbers are not topology
+    assert Topology.of(small).digest() != Topology.of(small, capstan=True).digest()
+    assert Topology.of(small).digest() != Topology.of(preset("paper")).digest()
+
+
+def test_one_model_many_threads(small_model):
+    """The compiled code keeps no global state: concurrent runs equal a serial run."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    ref = ropearm.simulate(small_model, t_end=0.02, dt=1e-4).states
+    with ThreadPoolExecutor(4) as pool:
+        runs = list(
+            pool.map(lambda _: ropearm.simulate(small_model, t_end=0.02, dt=1e-4).states, range(8))
+        )
+    for states in runs:
+        assert np.array_equal(states, ref)
+    assert build_library(small_model.topology).key == small_model.built.key

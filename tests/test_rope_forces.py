@@ -1,0 +1,86 @@
+"""Rope forces are exactly the negative gradient of the elastic energy (frictionless).
+
+The generalized force of all ropes is recovered from the dynamics: at zero velocity,
+``Q = M(q) qdd``. It must equal ``-dV/dq`` by central finite differences of the elastic
+energy output (connecting plus driving ropes), in the tangent coordinates of the generalized
+velocities (platform twist in the platform frame, joint angles). The platform part is zero
+(internal forces), which checks that every rope force acts on both of its bodies.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from ropearm.dynamics.rotations import quat_to_matrix
+from ropearm.modal import mass_matrix
+
+H = 1e-6
+
+
+def _quat_mul(a, b):
+    w1, x1, y1, z1 = a
+    w2, x2, y2, z2 = b
+    return np.array(
+        [
+            w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
+            w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
+            w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
+            w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2,
+        ]
+    )
+
+
+def perturb(x: np.ndarray, i: int, h: float, nq: int) -> np.ndarray:
+    """Move state x by h along tangent direction i (0-2 body-frame translation, 3-5
+    body-frame rotation, then joint angles)."""
+    y = x.copy()
+    if i < 3:
+        y[0:3] += quat_to_matrix(x[3:7])[:, i] * h
+    elif i < 6:
+        e = np.zeros(3)
+        e[i - 3] = 0.5 * h
+        dq = np.concatenate([[np.cos(0.5 * h)], np.sin(0.5 * h) * e / (0.5 * h)])
+        y[3:7] = _quat_mul(x[3:7], dq)
+    else:
+        y[7 + i - 6] += h
+    return y
+
+
+def energy(model, x, u) -> float:
+    out = model.outputs(x, u)
+    return float(out["spring_energy"] + out["rope_energy"])
+
+
+@pytest.mark.parametrize("law", ["paper", "hooke"])
+def test_generalized_force_is_minus_energy_gradient(small_model, law):
+    desc = small_model.description.replace_values({"driving_ropes[*].law": law})
+    model = small_model.with_description(desc)
+    assert model.built is small_model.built  # a parameter change never rebuilds
+    top = model.topology
+    rng = np.random.default_rng(3)
+    u = np.zeros(model.nu)
+    u[: top.n_ropes] = rng.uniform(-2e-4, 2e-4, top.n_ropes)  # different reel-in per rope
+    u[0] = -0.05  # and one rope slack
+    for _ in range(4):
+        x = np.zeros(top.nx)
+        x[0:3] = rng.normal(size=3)
+        x[3:7] = rng.normal(size=4)
+        x[3:7] /= np.linalg.norm(x[3:7])
+        x[7 : top.nq] = rng.uniform(-0.1, 0.1, top.n_joints)
+        assert model.outputs(x, u)["tension"][0] == 0.0
+        q_dyn = mass_matrix(model, x) @ model.ode(x, u)[top.nq :]
+        q_fd = np.array(
+            [
+                -(
+                    energy(model, perturb(x, i, H, top.nq), u)
+                    - energy(model, perturb(x, i, -H, top.nq), u)
+                )
+                / (2 * H)
+                for i in range(top.nv)
+            ]
+        )
+        scale = np.max(np.abs(q_fd))
+        assert scale > 1.0
+        assert np.max(np.abs(q_dyn - q_fd)) <= 1e-6 * scale
+        assert np.max(np.abs(q_dyn[:6])) <= 1e-6 * scale  # internal forces only
