@@ -13,8 +13,10 @@ CasADi's automatic differentiation of the symbolic model (no finite differences)
 
 from __future__ import annotations
 
-import functools
 import itertools
+import os
+import tempfile
+import threading
 from dataclasses import dataclass, field
 
 import casadi as ca
@@ -24,30 +26,59 @@ import scipy.linalg as sla
 from .compiled import Model
 from .dynamics.topology import Topology
 
-RIGID_BODY_TOL_HZ = 1e-6
+ZERO_FREQUENCY_HZ = 1e-6
 
 
-@functools.lru_cache(maxsize=8)
-def _functions(top: Topology) -> dict[str, ca.Function]:
+def _build_functions(top: Topology, exact: bool) -> dict[str, ca.Function]:
     from .compiled import symbolic_model
 
     sm = symbolic_model(top)
     nq = top.nq
     x, u, p = sm.x, sm.u, sm.p
-    vel = x[nq:]
+    if exact:
+        xdot = sm.with_derived(sm.xdot)
+        # exact linearization of the accelerations about a state (tangent coordinates)
+        return {"A": ca.Function("A", [x, u, p], [ca.jacobian(xdot[nq:], x[7:nq]), xdot[nq:]])}
     ke = sm.with_derived(sm.kinetic_energy)
-    y = sm.with_derived(sm.y)
-    lengths = y[sm.y_layout.slice("rope_length")]
-    angles = x[7:nq]
+    lengths = sm.with_derived(sm.y[sm.y_layout.slice("rope_length")])
     xdot = sm.with_derived(sm.xdot)
     return {
-        "M": ca.Function("M", [x, p], [ca.hessian(ke, vel)[0]]),
-        "Jl": ca.Function("Jl", [x, u, p], [ca.jacobian(lengths, angles), lengths]),
-        # exact linearization of the accelerations about a state (tangent coordinates)
-        "A": ca.Function(
-            "A", [x, u, p], [ca.jacobian(xdot[nq:], angles), ca.jacobian(xdot[nq:], vel), xdot[nq:]]
-        ),
+        "M": ca.Function("M", [x, p], [ca.hessian(ke, x[nq:])[0]]),
+        "Jl": ca.Function("Jl", [x, u, p], [ca.jacobian(lengths, x[7:nq]), lengths, xdot[nq:]]),
     }
+
+
+_FUNCTIONS: dict[tuple[str, bool], dict[str, ca.Function]] = {}
+_FUNCTIONS_LOCK = threading.Lock()
+
+
+def analysis_functions(model: Model, exact: bool = False) -> dict[str, ca.Function]:
+    """CasADi functions of the vibration analysis for the model's topology.
+
+    The mass-matrix and rope-length Jacobian functions are serialised beside the compiled
+    library on first use, so a later process loads them instead of differentiating the graph
+    again; the exact linearization (large) is built in memory when asked for.
+    """
+    key = (model.built.key, exact)
+    with _FUNCTIONS_LOCK:
+        if key in _FUNCTIONS:
+            return _FUNCTIONS[key]
+        folder = model.built.directory / "analysis"
+        names = ("A",) if exact else ("M", "Jl")
+        files = {n: folder / f"{n}.casadi" for n in names}
+        if not exact and all(f.is_file() for f in files.values()):
+            funcs = {n: ca.Function.load(str(f)) for n, f in files.items()}
+        else:
+            funcs = _build_functions(model.topology, exact)
+            if not exact:
+                folder.mkdir(exist_ok=True)
+                for n, f in files.items():
+                    fd, tmp = tempfile.mkstemp(dir=folder, suffix=".tmp")
+                    os.close(fd)
+                    funcs[n].save(tmp)
+                    os.replace(tmp, f)
+        _FUNCTIONS[key] = funcs
+        return funcs
 
 
 def spring_jacobian(top: Topology) -> np.ndarray:
@@ -74,16 +105,28 @@ def spring_stiffnesses(model: Model) -> np.ndarray:
 
 @dataclass
 class ModalResult:
-    """Natural frequencies (Hz, ascending) and mass-normalised mode shapes (columns)."""
+    """Natural frequencies (Hz, ascending) and mass-normalised mode shapes (columns).
+
+    ``n_zero_modes`` counts the frequencies below 1e-6 Hz; ``n_rigid_body_modes`` the rigid
+    motions of the free-floating system among them (6 when the joints are fixed by the
+    stiffness, fewer if the coordinates are reduced otherwise); ``rigid_body`` flags each
+    mode that is a rigid motion (joint part zero). ``equilibrium_residual`` is the largest
+    generalized force at the rest state (N or N*m), ``is_equilibrium`` whether it is below
+    what a 1e-9 rad deflection of the stiffest coordinate would produce.
+    """
 
     frequencies_hz: np.ndarray
     modes: np.ndarray
     mass_matrix: np.ndarray
     stiffness_matrix: np.ndarray
+    n_zero_modes: int
     n_rigid_body_modes: int
+    rigid_body: np.ndarray
     variant: str
     settings: dict = field(default_factory=dict)
     equilibrium_residual: float = 0.0
+    is_equilibrium: bool = True
+    reduced: ModalResult | None = None
 
     @property
     def f_max_hz(self) -> float:
@@ -91,34 +134,65 @@ class ModalResult:
 
     def summary(self) -> dict:
         f = self.frequencies_hz
-        return {
+        nz = self.n_zero_modes
+        out = {
             "variant": self.variant,
             **self.settings,
             "frequencies_hz": [float(v) for v in f],
             "f_max_hz": self.f_max_hz,
-            "f_min_nonzero_hz": float(f[self.n_rigid_body_modes])
-            if f.size > self.n_rigid_body_modes
-            else None,
+            "f_min_nonzero_hz": float(f[nz]) if f.size > nz else None,
+            "n_zero_modes": nz,
             "n_rigid_body_modes": self.n_rigid_body_modes,
             "n_dof": int(f.size),
             "equilibrium_residual": self.equilibrium_residual,
+            "is_equilibrium": self.is_equilibrium,
         }
+        if self.reduced is not None:
+            out["reduced"] = {
+                k: v
+                for k, v in self.reduced.summary().items()
+                if k not in ("kc_scale", "kd_scale", "exact")
+            }
+        return out
 
 
 def _solve(
-    mass: np.ndarray, stiff: np.ndarray, variant: str, settings: dict, residual: float
+    mass: np.ndarray,
+    stiff: np.ndarray,
+    variant: str,
+    settings: dict,
+    residual: float,
+    n_platform: int = 6,
 ) -> ModalResult:
     mass = 0.5 * (mass + mass.T)
     stiff = 0.5 * (stiff + stiff.T)
     lam, vec = sla.eigh(stiff, mass)
-    order = np.argsort(lam)
-    lam, vec = lam[order], vec[:, order]
-    # tiny negative eigenvalues of rigid-body modes are round-off: clip before the sqrt
+    # tiny eigenvalues of zero-stiffness modes are round-off: clip them before the sqrt
     scale = max(float(np.max(np.abs(lam))), 1.0)
-    lam = np.where(np.abs(lam) < 1e-12 * scale, 0.0, lam)
+    lam = np.where(np.abs(lam) < 1e-13 * scale, 0.0, lam)
     f = np.sign(lam) * np.sqrt(np.abs(lam)) / (2.0 * np.pi)
-    n_rigid = int(np.sum(np.abs(f) < RIGID_BODY_TOL_HZ))
-    return ModalResult(f, vec, mass, stiff, n_rigid, variant, settings, residual)
+    zero = np.abs(f) < ZERO_FREQUENCY_HZ
+    joint_part = np.linalg.norm(vec[n_platform:], axis=0)
+    total = np.linalg.norm(vec, axis=0)
+    rigid = zero & (joint_part <= 1e-8 * total)
+    # a degenerate zero eigenspace may mix rigid motions with mechanisms: count its rank
+    rigid_space = np.zeros((mass.shape[0], n_platform))
+    rigid_space[:n_platform, :n_platform] = np.eye(n_platform)
+    n_rigid = n_platform if np.max(np.abs(stiff @ rigid_space)) <= 1e-9 * scale else 0
+    tol = 1e-9 * float(np.max(np.abs(np.diag(stiff)))) if stiff.size else 0.0
+    return ModalResult(
+        f,
+        vec,
+        mass,
+        stiff,
+        int(np.sum(zero)),
+        n_rigid,
+        rigid,
+        variant,
+        settings,
+        residual,
+        residual <= max(tol, 1e-12),
+    )
 
 
 def mass_matrix(model: Model, x: np.ndarray | None = None) -> np.ndarray:
@@ -126,7 +200,27 @@ def mass_matrix(model: Model, x: np.ndarray | None = None) -> np.ndarray:
     from .sim.state import initial_state
 
     x = initial_state(model) if x is None else np.asarray(x, dtype=float)
-    return np.array(_functions(model.topology)["M"](x, model.p))
+    return np.array(analysis_functions(model)["M"](x, model.p))
+
+
+def stiffness_matrices(model: Model, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+    """The paper's K_cv and K_dv (paper Eq. 29) at the rest state x, and the largest
+    generalized force there (N or N*m; zero at an equilibrium)."""
+    top = model.topology
+    fun = analysis_functions(model)
+    u = np.zeros(model.nu)
+    jl_q, lengths, acc = (np.array(v) for v in fun["Jl"](x, u, model.p))
+    residual = float(np.max(np.abs(mass_matrix(model, x) @ acc.ravel())))
+    jt = spring_jacobian(top)
+    kcv = jt.T @ np.diag(spring_stiffnesses(model)) @ jt
+    jl = np.zeros((top.n_ropes, top.nv))
+    jl[:, 6:] = jl_q
+    ea = np.array([r.axial_stiffness_n for r in model.description.driving_ropes])
+    kdv = jl.T @ np.diag(ea / lengths.ravel()) @ jl
+    return kcv, kdv, residual
+
+
+VARIANTS = ("elastic", "rigid-connecting")
 
 
 def modal_analysis(
@@ -140,53 +234,53 @@ def modal_analysis(
 ) -> ModalResult:
     """Natural frequencies of ``model`` at the rest state ``x`` (default: straight arm).
 
-    ``variant``: ``elastic`` (K_cv + K_dv), ``rigid-connecting`` as the paper reports it
-    (K_dv alone, full coordinates) or ``rigid-connecting-reduced`` (each group's joints equal,
-    reduced to 6 + 2 * n_groups coordinates, the exact constrained spectrum). ``exact`` uses
-    the exact linearization of the implemented dynamics (adds the geometric stiffness of the
-    pretension) instead of the paper's K_v; scales are not applied then.
+    ``variant``: ``elastic`` (``K_v = kc_scale K_cv + kd_scale K_dv``) or ``rigid-connecting``:
+    the paper's figure, ``(M_v, K_dv)`` in the full coordinates (K_cv dropped), with the exact
+    constrained spectrum in ``reduced`` (each group's joints equal, 6 + 2 n_groups
+    coordinates). ``exact`` replaces the paper's K_v by the exact linearization of the
+    implemented dynamics (automatic differentiation; it adds the geometric stiffness of the
+    rope tensions); the scales do not apply then. Velocities in ``x`` are ignored (at rest).
     """
-    from .sim.state import initial_state
+    from .model import checks as ck
+    from .sim.state import check_state, initial_state
 
+    if variant not in VARIANTS:
+        raise ValueError(f"variant: must be one of {list(VARIANTS)}, got {variant!r}")
+    kc_scale = ck.number("kc_scale", kc_scale, lo=0.0, hi=1e6)
+    kd_scale = ck.number("kd_scale", kd_scale, lo=0.0, hi=1e6)
     top = model.topology
-    x = initial_state(model) if x is None else np.asarray(x, dtype=float)
-    x = x.copy()
-    x[top.nq :] = 0.0  # at rest
-    fun = _functions(top)
-    u = np.zeros(model.nu)
-    mass = np.array(fun["M"](x, model.p))
-    da, _dv, acc = (np.array(v) for v in fun["A"](x, u, model.p))
-    residual = float(np.max(np.abs(mass @ acc.ravel())))
+    x = initial_state(model) if x is None else check_state(model, x)
+    x[top.nq :] = 0.0
+    mass = mass_matrix(model, x)
+    kcv, kdv, residual = stiffness_matrices(model, x)
     settings = {"kc_scale": kc_scale, "kd_scale": kd_scale, "exact": exact}
     if exact:
+        if variant != "elastic":
+            raise ValueError("exact: the exact linearization is of the elastic model only")
+        da, _ = (
+            np.array(v)
+            for v in analysis_functions(model, exact=True)["A"](x, np.zeros(model.nu), model.p)
+        )
         stiff = np.zeros((top.nv, top.nv))
         stiff[:, 6:] = -(mass @ da)
-        if variant != "elastic":
-            raise ValueError("variant: exact linearization is available for 'elastic' only")
-        return _solve(mass, stiff, "elastic", settings, residual)
-    jt = spring_jacobian(top)
-    kcv = jt.T @ np.diag(spring_stiffnesses(model)) @ jt
-    jl_q, lengths = (np.array(v) for v in fun["Jl"](x, u, model.p))
-    jl = np.zeros((top.n_ropes, top.nv))
-    jl[:, 6:] = jl_q
-    ea = np.array([r.axial_stiffness_n for r in model.description.driving_ropes])
-    kdv = jl.T @ np.diag(ea / lengths.ravel()) @ jl
+        out = _solve(mass, stiff, variant, settings, residual)
+        paper = _solve(mass, kcv + kdv, variant, settings, residual)
+        out.settings["paper_f_max_hz"] = paper.f_max_hz
+        out.settings["exact_vs_paper_f_max_rel"] = out.f_max_hz / paper.f_max_hz - 1.0
+        return out
     if variant == "elastic":
         return _solve(mass, kc_scale * kcv + kd_scale * kdv, variant, settings, residual)
-    if variant == "rigid-connecting":
-        return _solve(mass, kd_scale * kdv, variant, settings, residual)
-    if variant == "rigid-connecting-reduced":
-        t = group_reduction(top)
-        return _solve(t.T @ mass @ t, t.T @ (kd_scale * kdv) @ t, variant, settings, residual)
-    raise ValueError(
-        "variant: must be 'elastic', 'rigid-connecting' or "
-        f"'rigid-connecting-reduced', got {variant!r}"
+    out = _solve(mass, kd_scale * kdv, variant, settings, residual)
+    t = group_reduction(top)
+    out.reduced = _solve(
+        t.T @ mass @ t, t.T @ (kd_scale * kdv) @ t, "rigid-connecting-reduced", settings, residual
     )
+    return out
 
 
 def group_reduction(top: Topology) -> np.ndarray:
     """T with v = T v_r: 6 platform coordinates, then per group (alpha rate, beta rate) shared
-    by every joint of the group."""
+    by every joint of the group (the rigid connecting-rope constraint)."""
     t = np.zeros((top.nv, 6 + 2 * top.n_groups))
     t[:6, :6] = np.eye(6)
     for g, links in enumerate(top.group_links()):

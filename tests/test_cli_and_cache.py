@@ -131,3 +131,23 @@ def test_one_model_many_threads(small_model):
     for states in runs:
         assert np.array_equal(states, ref)
     assert build_library(small_model.topology).key == small_model.built.key
+
+
+def test_modal_and_stability_json():
+    proc = run_cli("modal", "--preset", "small", "--json")
+    assert proc.returncode == 0, proc.stderr
+    out = json.loads(proc.stdout)
+    f = out["frequencies_hz"]
+    assert f == sorted(f) and out["f_max_hz"] == f[-1] and out["n_rigid_body_modes"] == 6
+    proc = run_cli(
+        "modal", "--preset", "small", "--variant", "rigid-connecting", "--kd-scale", "2", "--json"
+    )
+    out2 = json.loads(proc.stdout)
+    assert out2["reduced"]["n_dof"] == 6 + 2 * 2
+    proc = run_cli("stability", "--preset", "small", "--json")
+    out3 = json.loads(proc.stdout)
+    for key in ("beta_imag", "f_max_hz", "predicted_dt_max_s", "measured_dt_max_s"):
+        assert key in out3
+    assert out3["f_max_hz"] == out["f_max_hz"]
+    proc = run_cli("stability", "--preset", "small", "--method", "euler", "--measure")
+    assert proc.returncode == 2 and "no stability interval" in proc.stderr

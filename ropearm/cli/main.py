@@ -1,4 +1,4 @@
-"""Command-line interface: ``ropearm simulate``, ``ropearm preset``, ``ropearm build``."""
+"""Command-line interface: simulate, modal, stability, report, preset, build."""
 
 from __future__ import annotations
 
@@ -139,6 +139,61 @@ def cmd_build(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_modal(args: argparse.Namespace) -> int:
+    from ..modal import modal_analysis
+
+    model = build_model(args)
+    res = modal_analysis(
+        model,
+        kc_scale=args.kc_scale,
+        kd_scale=args.kd_scale,
+        exact=args.exact,
+        variant=args.variant,
+    )
+    summary = res.summary()
+    if args.json:
+        print_json(summary)
+        return 0
+    f = res.frequencies_hz
+    nz = res.n_zero_modes
+    print(
+        f"{model.name}: {res.variant}{' (exact linearization)' if args.exact else ''}, "
+        f"{f.size} coordinates, {nz} zero-frequency modes "
+        f"({res.n_rigid_body_modes} rigid-body)"
+    )
+    print("lowest nonzero (Hz): " + ", ".join(f"{v:.4g}" for v in f[nz : nz + 10]))
+    print("highest (Hz):        " + ", ".join(f"{v:.4g}" for v in f[-10:]))
+    print(f"f_max = {res.f_max_hz:.6g} Hz, equilibrium residual {res.equilibrium_residual:.3g}")
+    if res.reduced is not None:
+        print(
+            f"exactly constrained (reduced to {res.reduced.frequencies_hz.size} "
+            f"coordinates): f_max = {res.reduced.f_max_hz:.6g} Hz"
+        )
+    return 0
+
+
+def cmd_stability(args: argparse.Namespace) -> int:
+    from ..stability import stability_analysis
+
+    model = build_model(args)
+    res = stability_analysis(model, args.method, measure=args.measure, variant=args.variant)
+    summary = res.summary()
+    if args.json:
+        print_json(summary)
+    else:
+        for key in ("method", "beta_imag", "f_max_hz", "predicted_dt_max_s", "measured_dt_max_s"):
+            print(f"{key:22s} {summary[key]}")
+    return 0
+
+
+def cmd_report(args: argparse.Namespace) -> int:
+    from ..report import write_report
+
+    path = write_report(Path(args.out))
+    print(f"wrote {path}")
+    return 0
+
+
 def parser() -> argparse.ArgumentParser:
     from .. import __version__
 
@@ -165,6 +220,35 @@ def parser() -> argparse.ArgumentParser:
     s.add_argument("--csv", metavar="RUN.csv", help="export the result as CSV")
     s.add_argument("--json", action="store_true", help="print one JSON object")
     s.set_defaults(func=cmd_simulate)
+
+    s = sub.add_parser("modal", help="natural frequencies and mode shapes (paper Sec. 3)")
+    model_args(s)
+    s.add_argument("--variant", default="elastic", choices=["elastic", "rigid-connecting"])
+    s.add_argument("--kc-scale", type=float, default=1.0, help="factor on K_cv (1)")
+    s.add_argument("--kd-scale", type=float, default=1.0, help="factor on K_dv (1)")
+    s.add_argument(
+        "--exact",
+        action="store_true",
+        help="exact linearization of the dynamics instead of the paper's K_v",
+    )
+    s.add_argument("--json", action="store_true", help="print one JSON object")
+    s.set_defaults(func=cmd_modal)
+
+    s = sub.add_parser("stability", help="explicit Runge-Kutta step bound (paper Sec. 4)")
+    model_args(s)
+    s.add_argument("--method", default="rk4", help="euler, rk2, rk3 or rk4 (default)")
+    s.add_argument("--variant", default="elastic", choices=["elastic", "rigid-connecting"])
+    s.add_argument(
+        "--measure",
+        action="store_true",
+        help="also bisect the step on simulations of Numerical Example 1",
+    )
+    s.add_argument("--json", action="store_true", help="print one JSON object")
+    s.set_defaults(func=cmd_stability)
+
+    s = sub.add_parser("report", help="regenerate the reproduction report and its figures")
+    s.add_argument("--out", default="docs/reproduction.md", help="docs/reproduction.md")
+    s.set_defaults(func=cmd_report)
 
     s = sub.add_parser("preset", help="list or show presets")
     s.add_argument("action", choices=["list", "show"])
