@@ -17,6 +17,7 @@ import numpy as np
 from .codegen.build import BuiltLibrary, Progress, build_library
 from .codegen.library import CompiledLibrary
 from .dynamics.layout import (
+    BAUMGARTE_RATE,
     Layout,
     input_layout,
     output_layout,
@@ -69,19 +70,34 @@ class Model:
         self,
         description: ModelDescription,
         *,
+        variant: str = "elastic",
+        formulation: str | None = None,
         capstan: bool | None = None,
+        jacobian: bool = False,
+        baumgarte_rate: float = BAUMGARTE_RATE,
         progress: Progress | None = None,
         _built: BuiltLibrary | None = None,
     ) -> None:
+        """Compile (or load from the cache) ``description`` as ``variant`` (``elastic``,
+        ``rigid-connecting`` or ``rigid``) in ``formulation`` (``reduced`` or ``expansion``
+        for the rigid variants). ``baumgarte_rate`` (rad/s) sets the constraint
+        stabilisation of the expansion formulation (alpha = 2 r, beta = r^2); ``jacobian``
+        compiles the state Jacobian too (implicit integration, statics)."""
         if not isinstance(description, ModelDescription):
             raise TypeError(
                 "description: must be a ModelDescription (use Model.from_preset "
                 "or ModelDescription.from_dict)"
             )
-        top = Topology.of(description, capstan=capstan)
+        top = Topology.of(
+            description,
+            capstan=capstan,
+            variant=variant,
+            formulation=formulation,
+            jacobian=jacobian,
+        )
         built = _built if _built is not None else build_library(top, progress)
         lib = _load(built)
-        p = pack_parameters(description, top)
+        p = pack_parameters(description, top, baumgarte_rate=baumgarte_rate)
         p.setflags(write=False)
         d = lib.derived(p)
         d.setflags(write=False)
@@ -106,12 +122,61 @@ class Model:
     def from_preset(cls, name: str, **kwargs) -> Model:
         return cls(preset(name), **kwargs)
 
+    def replace(
+        self,
+        description: ModelDescription | None = None,
+        *,
+        variant: str | None = None,
+        formulation: str | None = None,
+        jacobian: bool | None = None,
+    ) -> Model:
+        """A model with another description, variant or Jacobian option; reuses this compiled
+        library when the resulting topology is the same."""
+        t = self.topology
+        desc = description if description is not None else self.description
+        variant = variant or t.variant
+        if formulation is None and variant == t.variant:
+            formulation = t.formulation
+        top = Topology.of(
+            desc,
+            capstan=t.capstan or None,
+            variant=variant,
+            formulation=formulation,
+            jacobian=t.jacobian if jacobian is None else jacobian,
+        )
+        return Model(
+            desc,
+            variant=top.variant,
+            formulation=top.formulation,
+            capstan=top.capstan,
+            jacobian=top.jacobian,
+            baumgarte_rate=self.baumgarte_rate,
+            _built=self.built if top == t else None,
+        )
+
     def with_description(self, description: ModelDescription) -> Model:
         """A model with other numbers; reuses this compiled library when the topology matches."""
-        top = Topology.of(description, capstan=self.topology.capstan or None)
-        if top == self.topology:
-            return Model(description, capstan=top.capstan, _built=self.built)
-        return Model(description, capstan=top.capstan)
+        return self.replace(description)
+
+    def with_variant(self, variant: str, formulation: str | None = None) -> Model:
+        """The same description as another variant (its own compiled library)."""
+        return self.replace(variant=variant, formulation=formulation)
+
+    def with_jacobian(self) -> Model:
+        """This model with the generated state Jacobian (implicit integration, statics)."""
+        return self if self.topology.jacobian else self.replace(jacobian=True)
+
+    @property
+    def variant(self) -> str:
+        return self.topology.variant
+
+    @property
+    def formulation(self) -> str:
+        return self.topology.formulation
+
+    @property
+    def baumgarte_rate(self) -> float:
+        return float(np.sqrt(self.p[self.p_layout.slice("stabilization.beta")][0]))
 
     # ------------------------------------------------------------------ conveniences
     @property
@@ -145,8 +210,9 @@ class Model:
     def __repr__(self) -> str:
         top = self.topology
         return (
-            f"Model({self.name!r}, links={top.n_links}, groups={top.n_groups}, "
-            f"ropes={top.n_ropes}, capstan={top.capstan}, library={self.built.key})"
+            f"Model({self.name!r}, {top.variant}/{top.formulation}, links={top.n_links}, "
+            f"groups={top.n_groups}, ropes={top.n_ropes}, capstan={top.capstan}, "
+            f"library={self.built.key})"
         )
 
 

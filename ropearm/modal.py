@@ -13,7 +13,6 @@ CasADi's automatic differentiation of the symbolic model (no finite differences)
 
 from __future__ import annotations
 
-import itertools
 import os
 import tempfile
 import threading
@@ -24,6 +23,7 @@ import numpy as np
 import scipy.linalg as sla
 
 from .compiled import Model
+from .dynamics.symbolic import constraint_matrix, group_matrix
 from .dynamics.topology import Topology
 
 ZERO_FREQUENCY_HZ = 1e-6
@@ -81,26 +81,15 @@ def analysis_functions(model: Model, exact: bool = False) -> dict[str, ca.Functi
         return funcs
 
 
-def spring_jacobian(top: Topology) -> np.ndarray:
-    """J_theta: rows = connecting springs (group, pair, axis), columns = generalized velocities."""
-    rows = []
-    for links in top.group_links():
-        for k0, k1 in itertools.pairwise(links):
-            for axis in (0, 1):
-                r = np.zeros(top.nv)
-                r[6 + 2 * k1 + axis] = 1.0
-                r[6 + 2 * k0 + axis] = -1.0
-                rows.append(r)
-    return np.array(rows).reshape(-1, top.nv)
-
-
 def spring_stiffnesses(model: Model) -> np.ndarray:
-    """kc (N*m/rad) of every connecting spring, in the row order of :func:`spring_jacobian`."""
-    out = []
-    for g, links in enumerate(model.topology.group_links()):
-        kc = model.description.groups[g].connecting_rope.stiffness_n_m_per_rad
-        out += [kc] * (2 * (len(links) - 1))
-    return np.array(out)
+    """kc (N*m/rad) of every connecting spring, in the order of ``Topology.coupled_pairs``."""
+    groups = model.description.groups
+    return np.array(
+        [
+            groups[g].connecting_rope.stiffness_n_m_per_rad
+            for g, _i0, _i1 in model.topology.coupled_pairs()
+        ]
+    )
 
 
 @dataclass
@@ -211,7 +200,7 @@ def stiffness_matrices(model: Model, x: np.ndarray) -> tuple[np.ndarray, np.ndar
     u = np.zeros(model.nu)
     jl_q, lengths, acc = (np.array(v) for v in fun["Jl"](x, u, model.p))
     residual = float(np.max(np.abs(mass_matrix(model, x) @ acc.ravel())))
-    jt = spring_jacobian(top)
+    jt = constraint_matrix(top)
     kcv = jt.T @ np.diag(spring_stiffnesses(model)) @ jt
     jl = np.zeros((top.n_ropes, top.nv))
     jl[:, 6:] = jl_q
@@ -246,6 +235,8 @@ def modal_analysis(
 
     if variant not in VARIANTS:
         raise ValueError(f"variant: must be one of {list(VARIANTS)}, got {variant!r}")
+    if model.variant != "elastic":  # M_v and K_v live in the full elastic coordinates
+        model = model.with_variant("elastic")
     kc_scale = ck.number("kc_scale", kc_scale, lo=0.0, hi=1e6)
     kd_scale = ck.number("kd_scale", kd_scale, lo=0.0, hi=1e6)
     top = model.topology
@@ -271,20 +262,8 @@ def modal_analysis(
     if variant == "elastic":
         return _solve(mass, kc_scale * kcv + kd_scale * kdv, variant, settings, residual)
     out = _solve(mass, kd_scale * kdv, variant, settings, residual)
-    t = group_reduction(top)
+    t = group_matrix(top)
     out.reduced = _solve(
         t.T @ mass @ t, t.T @ (kd_scale * kdv) @ t, "rigid-connecting-reduced", settings, residual
     )
     return out
-
-
-def group_reduction(top: Topology) -> np.ndarray:
-    """T with v = T v_r: 6 platform coordinates, then per group (alpha rate, beta rate) shared
-    by every joint of the group (the rigid connecting-rope constraint)."""
-    t = np.zeros((top.nv, 6 + 2 * top.n_groups))
-    t[:6, :6] = np.eye(6)
-    for g, links in enumerate(top.group_links()):
-        for k in links:
-            for axis in (0, 1):
-                t[6 + 2 * k + axis, 6 + 2 * g + axis] = 1.0
-    return t

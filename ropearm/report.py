@@ -17,7 +17,7 @@ from .compiled import Model
 from .modal import modal_analysis
 from .model.presets import preset
 from .sim.simulate import simulate
-from .sim.state import example1_state
+from .sim.state import EXAMPLE1_STATE, example1_state, example2_inputs, initial_state
 from .sim.tableaux import tableau
 from .stability import amplification, imaginary_axis_bound, measured_step_bound
 
@@ -69,6 +69,14 @@ def compute() -> dict:
         for _ in range(3)
     ]
     out["example1_cpu_s"] = sorted(cpu)[1]
+    # Numerical Example 2 as specified, and its stable analogue
+    rigid = model.with_variant("rigid")
+    x2 = initial_state(rigid, EXAMPLE1_STATE)
+    out["example2"] = simulate(rigid, x2, t_end=100.0, dt=0.1, inputs=example2_inputs(rigid))
+    rc = model.with_variant("rigid-connecting")
+    out["rc100"] = simulate(
+        rc, initial_state(rc, EXAMPLE1_STATE), t_end=100.0, dt=2.5e-3, decimation=400
+    )
     return out
 
 
@@ -192,8 +200,12 @@ def render(data: dict, figures: list[str]) -> str:
         " | - | linear / angular, double precision |",
         f"| Example 1: max relative error of energy | < 1e-6 | {cons['max_rel_err_energy']:.2e}"
         " | - | |",
-        "| Example 2: 100 s rigid model, step 0.1 s, CPU (s) | 59 | - | - | rigid variants: "
-        "issue 4 |",
+        f"| Example 2: 100 s rigid model, step 0.1 s, CPU (s) | 59 | unstable: stops at "
+        f"t = {data['example2'].times[-1]:.1f} s | - | straight arm buckles under constant "
+        "rope tension, see [rigid_variants.md](rigid_variants.md) |",
+        f"| Example 2, stable analogue: rigid-connecting, 100 s, dt 2.5e-3 s, CPU (s) | - | "
+        f"{data['rc100'].cpu_s:.3g} | - | momentum drift "
+        f"{data['rc100'].conservation()['max_rel_err_angular_momentum']:.1e}, joints equal |",
         "",
         "Notes:",
         "",

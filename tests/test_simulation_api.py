@@ -50,7 +50,7 @@ def test_signals_in_c_match_their_definition(small_model):
         Table((0.0, 0.2, 0.5), (0.0, 1e-3, -1e-3)),
     ] + [ropearm.Constant(1e-4)] * (n - 3)
     sched = InputSchedule(
-        l_drive=tuple(sigs), tip_force=(Sine(2.0, 1.0), ropearm.Constant(), ropearm.Constant(-1.0))
+        drive=tuple(sigs), tip_force=(Sine(2.0, 1.0), ropearm.Constant(), ropearm.Constant(-1.0))
     )
     table = sched.encode()
     for t in (0.0, 0.05, 0.15, 0.25, 0.35, 0.6):

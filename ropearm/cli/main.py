@@ -45,31 +45,49 @@ def model_description(args: argparse.Namespace):
     return preset(args.preset)
 
 
-def build_model(args: argparse.Namespace):
+def build_model(args: argparse.Namespace, variant: str = "elastic", formulation: str | None = None):
     """The compiled model, with a progress bar during a cold build."""
     from ..compiled import Model
     from .progress import ProgressBar
 
     bar = ProgressBar("building", enabled=None if not args.no_progress else False)
     try:
-        return Model(model_description(args), progress=lambda stage, f: bar(f, stage))
+        return Model(
+            model_description(args),
+            variant=variant,
+            formulation=formulation,
+            jacobian=getattr(args, "method", "") == "implicit-midpoint",
+            progress=lambda stage, f: bar(f, stage),
+        )
     finally:
         bar.close()
 
 
+EXAMPLE_DEFAULTS = {  # Numerical Examples of the paper (MODEL.md section 6)
+    1: {"variant": "elastic", "dt": 3e-4, "t_end": 1.0},
+    2: {"variant": "rigid", "dt": 0.1, "t_end": 100.0},
+}
+
+
 def cmd_simulate(args: argparse.Namespace) -> int:
     from ..sim.simulate import simulate
-    from ..sim.state import EXAMPLE1_STATE, initial_state
+    from ..sim.state import EXAMPLE1_STATE, example2_inputs, initial_state
     from .progress import ProgressBar
 
-    model = build_model(args)
-    if args.example not in (None, 1):
-        raise ModelError("--example", f"must be 1 here, got {args.example}")
+    if args.example not in (None, 1, 2):
+        raise ModelError("--example", f"must be 1 or 2, got {args.example}")
+    defaults = EXAMPLE_DEFAULTS[args.example or 1]
+    variant = args.variant or defaults["variant"]
+    args.dt = args.dt if args.dt is not None else defaults["dt"]
+    args.t_end = args.t_end if args.t_end is not None else defaults["t_end"]
+    model = build_model(args, variant, args.formulation)
     spec = dict(EXAMPLE1_STATE)
     if args.initial_state:
         spec = _load_json(args.initial_state, "--initial-state")
     x0 = initial_state(model, spec)
     inputs = _load_json(args.inputs, "--inputs") if args.inputs else None
+    if inputs is None and model.variant == "rigid":
+        inputs = example2_inputs(model)
     bar = ProgressBar("simulating", enabled=None if not args.no_progress else False)
     try:
         result = simulate(
@@ -209,10 +227,28 @@ def parser() -> argparse.ArgumentParser:
 
     s = sub.add_parser("simulate", help="run a fixed-step simulation in compiled code")
     model_args(s)
-    s.add_argument("--example", type=int, help="1: Numerical Example 1 (the default state)")
-    s.add_argument("--dt", type=float, default=3e-4, help="step (s), default 3e-4")
-    s.add_argument("--t-end", type=float, default=1.0, help="simulated time (s), default 1")
-    s.add_argument("--method", default="rk4", help="euler, rk2, rk3 or rk4 (default)")
+    s.add_argument(
+        "--example",
+        type=int,
+        choices=[1, 2],
+        help="1: Numerical Example 1 (elastic, 1 s, dt 3e-4 s; the default); "
+        "2: Numerical Example 2 (rigid, motor tensions T0, 100 s, dt 0.1 s)",
+    )
+    s.add_argument(
+        "--variant",
+        choices=["elastic", "rigid-connecting", "rigid"],
+        help="model variant (default: elastic; rigid for --example 2)",
+    )
+    s.add_argument(
+        "--formulation",
+        choices=["reduced", "expansion"],
+        help="of the rigid variants: exact reduction (default) or multipliers",
+    )
+    s.add_argument("--dt", type=float, help="step (s); default 3e-4, 0.1 for --example 2")
+    s.add_argument("--t-end", type=float, help="simulated time (s); default 1, 100 for --example 2")
+    s.add_argument(
+        "--method", default="rk4", help="euler, rk2, rk3, rk4 (default) or implicit-midpoint"
+    )
     s.add_argument("--decimation", type=int, default=10, help="keep every N-th step (10)")
     s.add_argument("--initial-state", metavar="FILE.json", help="initial state fields")
     s.add_argument("--inputs", metavar="FILE.json", help="input signals (drive laws, wrenches)")

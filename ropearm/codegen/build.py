@@ -28,7 +28,6 @@ from .cache import cache_dir, compiler, library_key
 CSRC = Path(__file__).resolve().parent / "csrc"
 CFLAGS = ["-O1", "-fPIC", "-fno-math-errno", "-fno-trapping-math"]
 LIB_NAME = "libropearm_model.so"
-GENERATED = ("derived", "ode", "outputs")
 
 Progress = Callable[[str, float], None]
 
@@ -48,7 +47,7 @@ class BuiltLibrary:
     @property
     def sources(self) -> list[Path]:
         """The C sources of the model (for FMU source distributions)."""
-        return [self.directory / f"ropearm_{n}.c" for n in GENERATED]
+        return [self.directory / f"ropearm_{n}.c" for n in self.meta["generated"]]
 
 
 def _no_progress(stage: str, fraction: float) -> None:
@@ -63,7 +62,7 @@ def generate_sources(top: Topology, out_dir: Path) -> dict:
     sm = SymbolicModel(top)
     funcs = sm.functions()
     graph_s = time.perf_counter() - t0
-    for name in GENERATED:
+    for name in funcs:
         cg = ca.CodeGenerator(
             f"ropearm_{name}.c",
             {"with_header": True, "casadi_real": "double", "casadi_int": "long long int"},
@@ -72,7 +71,8 @@ def generate_sources(top: Topology, out_dir: Path) -> dict:
         cg.generate(str(out_dir) + os.sep)
     return {
         "graph_s": graph_s,
-        "instructions": {n: int(funcs[n].n_instructions()) for n in GENERATED},
+        "instructions": {n: int(f.n_instructions()) for n, f in funcs.items()},
+        "generated": list(funcs),
         "sizes": {
             "nx": top.nx,
             "nu": sm.u_layout.size,
@@ -87,7 +87,8 @@ def _compile(out_dir: Path, meta: dict, progress: Progress) -> float:
     cc = compiler()
     t0 = time.perf_counter()
     objs, procs = [], []
-    for name in GENERATED:
+    generated = meta["generated"]
+    for name in generated:
         obj = out_dir / f"ropearm_{name}.o"
         cmd = [cc, *CFLAGS, "-c", str(out_dir / f"ropearm_{name}.c"), "-o", str(obj)]
         procs.append((name, subprocess.Popen(cmd, stderr=subprocess.PIPE, text=True)))
@@ -108,6 +109,7 @@ def _compile(out_dir: Path, meta: dict, progress: Progress) -> float:
             cc,
             "-O2",
             "-fPIC",
+            *(["-DRA_WITH_JVP"] if "ode_jvp" in generated else []),
             "-I",
             str(out_dir),
             "-c",

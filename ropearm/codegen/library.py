@@ -20,6 +20,7 @@ STATUS = {
     2: "energy limit exceeded",
     3: "malformed signal table",
     4: "out of memory",
+    5: "Newton iterations did not converge",
 }
 
 
@@ -71,6 +72,16 @@ class CompiledLibrary:
             _L,
             _D,
         ]
+        self.has_jacobian = hasattr(lib, "ropearm_eval_jvp")
+        if self.has_jacobian:
+            lib.ropearm_eval_jvp.argtypes = [_D, _D, _D, _D, _D, _D]
+            lib.ropearm_eval_jvp.restype = ctypes.c_int
+            lib.ropearm_integrate_implicit.argtypes = [
+                _D, _D, _D, ctypes.c_double, ctypes.c_double, ctypes.c_long, ctypes.c_long,
+                _D, ctypes.c_long, ctypes.c_long, ctypes.c_double, ctypes.c_double,
+                ctypes.c_int, ctypes.c_double, _D, _D, _D, _L, _D, _L,
+            ]  # fmt: skip
+            lib.ropearm_integrate_implicit.restype = ctypes.c_int
         for name in (
             "ropearm_eval_derived",
             "ropearm_eval_ode",
@@ -98,6 +109,53 @@ class CompiledLibrary:
             self._lib.ropearm_eval_ode(_ptr(x), _ptr(u), _ptr(p), _ptr(d), _ptr(out)), "ode"
         )
         return out
+
+    def jvp(self, x, u, p, d, dx) -> np.ndarray:
+        """J dx with J = d(xdot)/dx (generated forward-mode derivative)."""
+        if not self.has_jacobian:
+            raise RuntimeError("jvp: this library was built without the Jacobian")
+        x, u = _f64(x, self.nx, "x"), _f64(u, self.nu, "u")
+        p, d, dx = _f64(p, self.np, "p"), _f64(d, self.nd, "d"), _f64(dx, self.nx, "dx")
+        out = np.empty(self.nx)
+        self._check(
+            self._lib.ropearm_eval_jvp(_ptr(x), _ptr(u), _ptr(p), _ptr(d), _ptr(dx), _ptr(out)),
+            "jvp",
+        )
+        return out
+
+    def integrate_implicit(
+        self,
+        p,
+        d,
+        x,
+        t0: float,
+        dt: float,
+        n_out: int,
+        decim: int,
+        table: np.ndarray,
+        n_ropes: int,
+        rtol: float,
+        atol: float,
+        max_iter: int,
+        energy_limit: float,
+        stats: np.ndarray,
+    ):
+        """Implicit midpoint steps in C; like :meth:`integrate`. ``stats`` (int64, 2) gets
+        the Newton iterations and Jacobian refreshes added."""
+        out_t = np.empty(n_out)
+        out_x = np.empty((n_out, self.nx))
+        out_y = np.empty((n_out, self.ny))
+        n_done = ctypes.c_long(0)
+        t_stop = ctypes.c_double(0.0)
+        table = _f64(table)
+        status = self._lib.ropearm_integrate_implicit(
+            _ptr(p), _ptr(d), _ptr(x), float(t0), float(dt), int(n_out), int(decim),
+            _ptr(table), table.size, n_ropes, float(rtol), float(atol), int(max_iter),
+            float(energy_limit), _ptr(out_t), _ptr(out_x), _ptr(out_y), ctypes.byref(n_done),
+            ctypes.byref(t_stop), stats.ctypes.data_as(_L),
+        )  # fmt: skip
+        k = n_done.value
+        return status, k, t_stop.value, out_t[:k], out_x[:k], out_y[:k]
 
     def repeat_ode(self, x, u, p, d, n: int) -> None:
         """Evaluate the right-hand side ``n`` times in C (benchmarks)."""

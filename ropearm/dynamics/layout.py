@@ -3,9 +3,12 @@
 * state ``x = [q, v]``: ``q = [r (3, world, m), quat (4, w x y z, platform to world),
   joint angles (2N, rad: alpha_1, beta_1, alpha_2, ...)]``; ``v = [platform linear velocity of
   the platform frame origin (3, platform frame, m/s), platform angular velocity (3, platform
-  frame, rad/s), joint rates (2N, rad/s)]``.
-* input ``u = [l_drive (n_ropes, m), l_drive_rate (n_ropes, m/s), platform force (3, world, N),
-  platform torque (3, world, N*m), tip force (3, world, N), tip torque (3, world, N*m)]``.
+  frame, rad/s), joint rates (2N, rad/s)]``. The reduced formulation of the rigid variants
+  has group angles and rates (alpha_g, beta_g per group) instead of the joint ones.
+* input ``u = [drive (n_ropes), drive_rate (n_ropes), platform force (3, world, N),
+  platform torque (3, world, N*m), tip force (3, world, N), tip torque (3, world, N*m)]``;
+  ``drive`` is the motor reel-in length l_drive (m) or, for the ``rigid`` variant, the motor
+  tension (N).
   The platform wrench acts at the platform frame origin, the tip wrench at the tip frame
   origin.
 * parameters ``p``: see :func:`parameter_layout`.
@@ -74,25 +77,33 @@ class Layout:
 
 
 def state_layout(top: Topology) -> Layout:
-    nj = top.n_joints
+    """Full coordinates, or group coordinates (alpha_g, beta_g per group) if reduced."""
+    n = top.n_coordinates
+    ang, rate = (
+        ("group_angles", "group_rates")
+        if top.formulation == "reduced"
+        else ("joint_angles", "joint_rates")
+    )
     return Layout(
         (
             ("position", (3,)),
             ("quaternion", (4,)),
-            ("joint_angles", (nj,)),
+            (ang, (n,)),
             ("linear_velocity", (3,)),
             ("angular_velocity", (3,)),
-            ("joint_rates", (nj,)),
+            (rate, (n,)),
         )
     )
 
 
 def input_layout(top: Topology) -> Layout:
+    """``drive``: motor reel-in length (m) of every rope, or for the ``rigid`` variant its
+    motor tension (N); ``drive_rate``: its time derivative."""
     nr = top.n_ropes
     return Layout(
         (
-            ("l_drive", (nr,)),
-            ("l_drive_rate", (nr,)),
+            ("drive", (nr,)),
+            ("drive_rate", (nr,)),
             ("platform_force", (3,)),
             ("platform_torque", (3,)),
             ("tip_force", (3,)),
@@ -106,7 +117,9 @@ def parameter_layout(top: Topology) -> Layout:
 
     Inertias are packed as (xx, yy, zz, xy, xz, yz) about the centre of mass in the body's
     frame; ``mount.rotation`` is the 3x3 rotation (row major) of joint 1's frame in the platform
-    frame at zero angles; ``ropes.law`` is 0 for the paper's law and 1 for Hooke's.
+    frame at zero angles; ``ropes.law`` is 0 for the paper's law and 1 for Hooke's;
+    ``stabilization.alpha``/``beta`` are the Baumgarte gains (1/s, 1/s^2) of the expansion
+    formulation.
     """
     n, g, nr = top.n_links, top.n_groups, top.n_ropes
     npts = sum(len(b) for b in top.rope_bodies)
@@ -139,6 +152,8 @@ def parameter_layout(top: Topology) -> Layout:
             ("ropes.points", (npts, 3)),
             ("ropes.friction", (max(nint, 0),)),
             ("angle_eps", (1,)),
+            ("stabilization.alpha", (1,)),
+            ("stabilization.beta", (1,)),
         )
     )
 
@@ -149,10 +164,14 @@ def output_layout(top: Topology) -> Layout:
     ``body_position`` / ``body_rotation``: world origin and rotation (body to world, row
     major) of the platform and every link; ``tip_*``: the tip frame; ``tension``: every
     division of every rope, from the motor; ``rope_length``: current path length l(q);
+    ``group_bending``: total bending (alpha, beta) of every group, the sum over its joints
+    (rad); ``constraint_violation``: the
+    largest |theta_(k+1) - theta_k| (rad) and |rate difference| (rad/s) inside a group (the
+    residual of the rigid connecting constraint; zero when reduced);
     ``kinetic_energy``, ``spring_energy`` (connecting ropes), ``rope_energy`` (driving ropes,
-    the exact potential of the frictionless force law) in J; ``linear_momentum`` (world,
-    kg*m/s); ``angular_momentum`` about the system's centre of mass (world, kg*m^2/s);
-    ``com`` the system's centre of mass (world, m).
+    the exact potential of the frictionless force law; ``T_1 l`` for prescribed tensions) in
+    J; ``linear_momentum`` (world, kg*m/s); ``angular_momentum`` about the system's centre
+    of mass (world, kg*m^2/s); ``com`` the system's centre of mass (world, m).
     """
     nb = top.n_links + 1
     return Layout(
@@ -163,6 +182,8 @@ def output_layout(top: Topology) -> Layout:
             ("tip_rotation", (9,)),
             ("tension", (top.n_divisions,)),
             ("rope_length", (top.n_ropes,)),
+            ("group_bending", (top.n_groups, 2)),
+            ("constraint_violation", (2,)),
             ("kinetic_energy", (1,)),
             ("spring_energy", (1,)),
             ("rope_energy", (1,)),
@@ -178,7 +199,12 @@ def _inertia6(m) -> list[float]:
     return [m[0, 0], m[1, 1], m[2, 2], m[0, 1], m[0, 2], m[1, 2]]
 
 
-def pack_parameters(model, top: Topology | None = None) -> np.ndarray:
+BAUMGARTE_RATE = 10.0  # rad/s: a critically damped constraint error, 2 x 10 /s and 10^2 /s^2
+
+
+def pack_parameters(
+    model, top: Topology | None = None, baumgarte_rate: float = BAUMGARTE_RATE
+) -> np.ndarray:
     """The parameter vector of a :class:`~ropearm.model.ModelDescription`."""
     from .rotations import quat_to_matrix
 
@@ -213,5 +239,7 @@ def pack_parameters(model, top: Topology | None = None) -> np.ndarray:
         "ropes.points": [p.position_m for r in ropes for p in r.points] or np.zeros((0, 3)),
         "ropes.friction": [f for r in ropes for f in r.friction],
         "angle_eps": model.angle_eps_rad,
+        "stabilization.alpha": 2.0 * baumgarte_rate,
+        "stabilization.beta": baumgarte_rate**2,
     }
     return parameter_layout(top).pack(values)

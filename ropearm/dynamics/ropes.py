@@ -24,8 +24,6 @@ The force of division j on its end points is ``T_j u_j`` at X_(j-1) and ``-T_j u
 
 from __future__ import annotations
 
-import itertools
-
 import casadi as ca
 
 SX = ca.SX
@@ -74,22 +72,19 @@ def rope_tensions(
     return tensions, length, energy
 
 
-def connecting_springs(group_links, angles, rates, kc, damping):
+def connecting_springs(pairs, angles, rates, kc, damping):
     """Joint torques (N*m) and elastic energy (J) of the connecting ropes.
 
-    ``group_links[g]`` lists the 0-based links of group g; ``angles``/``rates`` are the joint
-    angle and rate lists (index ``2 * link + axis``); ``kc[g]`` the spring stiffness
-    (N*m/rad) and ``damping[g]`` the damping coefficient (s) of group g.
+    ``pairs`` lists (group, i0, i1) per spring (``Topology.coupled_pairs``); ``angles`` and
+    ``rates`` are the joint angle and rate lists; ``kc[g]`` the spring stiffness (N*m/rad)
+    and ``damping[g]`` the damping coefficient (s) of group g.
     """
     tau = [SX(0.0) for _ in angles]
     energy = SX(0.0)
-    for g, links in enumerate(group_links):
-        for k0, k1 in itertools.pairwise(links):
-            for axis in (0, 1):
-                i0, i1 = 2 * k0 + axis, 2 * k1 + axis
-                d = angles[i1] - angles[i0]
-                t = kc[g] * (d + damping[g] * (rates[i1] - rates[i0]))
-                tau[i1] = tau[i1] - t
-                tau[i0] = tau[i0] + t
-                energy = energy + 0.5 * kc[g] * d * d
+    for g, i0, i1 in pairs:
+        d = angles[i1] - angles[i0]
+        t = kc[g] * (d + damping[g] * (rates[i1] - rates[i0]))
+        tau[i1] = tau[i1] - t
+        tau[i0] = tau[i0] + t
+        energy = energy + 0.5 * kc[g] * d * d
     return tau, energy

@@ -98,9 +98,39 @@ def cross_force(w: SX, v: SX, n: SX, f: SX) -> tuple[SX, SX]:
     return ca.cross(w, n) + ca.cross(v, f), ca.cross(w, f)
 
 
+def cholesky_solve(mat: list[list], rhs: list) -> list:
+    """Solve ``mat x = rhs`` (symmetric positive definite, lists of SX scalars) by an unrolled
+    Cholesky factorisation (no pivoting needed)."""
+    n = len(rhs)
+    lo = [[None] * n for _ in range(n)]
+    for j in range(n):
+        s = mat[j][j]
+        for k in range(j):
+            s = s - lo[j][k] * lo[j][k]
+        lo[j][j] = ca.sqrt(s)
+        inv = 1.0 / lo[j][j]
+        for i in range(j + 1, n):
+            s = mat[i][j]
+            for k in range(j):
+                s = s - lo[i][k] * lo[j][k]
+            lo[i][j] = s * inv
+    y = [None] * n
+    for i in range(n):
+        s = rhs[i]
+        for k in range(i):
+            s = s - lo[i][k] * y[k]
+        y[i] = s / lo[i][i]
+    x = [None] * n
+    for i in reversed(range(n)):
+        s = y[i]
+        for k in range(i + 1, n):
+            s = s - lo[k][i] * x[k]
+        x[i] = s / lo[i][i]
+    return x
+
+
 def cholesky_solve6(a, b, c, rhs_n: SX, rhs_f: SX) -> tuple[SX, SX]:
-    """Solve ``[[A, B], [B^T, C]] x = rhs`` for a symmetric positive definite 6x6 matrix by an
-    unrolled Cholesky factorisation (no pivoting needed)."""
+    """Solve ``[[A, B], [B^T, C]] x = rhs`` for a symmetric positive definite 6x6 matrix."""
     m = [[None] * 6 for _ in range(6)]
     for i in range(3):
         for j in range(3):
@@ -108,29 +138,5 @@ def cholesky_solve6(a, b, c, rhs_n: SX, rhs_f: SX) -> tuple[SX, SX]:
             m[i][j + 3] = b[i, j]
             m[i + 3][j] = b[j, i]
             m[i + 3][j + 3] = c[i, j]
-    rhs = [rhs_n[0], rhs_n[1], rhs_n[2], rhs_f[0], rhs_f[1], rhs_f[2]]
-    lo = [[None] * 6 for _ in range(6)]
-    for j in range(6):
-        s = m[j][j]
-        for k in range(j):
-            s = s - lo[j][k] * lo[j][k]
-        lo[j][j] = ca.sqrt(s)
-        inv = 1.0 / lo[j][j]
-        for i in range(j + 1, 6):
-            s = m[i][j]
-            for k in range(j):
-                s = s - lo[i][k] * lo[j][k]
-            lo[i][j] = s * inv
-    y = [None] * 6
-    for i in range(6):
-        s = rhs[i]
-        for k in range(i):
-            s = s - lo[i][k] * y[k]
-        y[i] = s / lo[i][i]
-    x = [None] * 6
-    for i in reversed(range(6)):
-        s = y[i]
-        for k in range(i + 1, 6):
-            s = s - lo[k][i] * x[k]
-        x[i] = s / lo[i][i]
+    x = cholesky_solve(m, [rhs_n[0], rhs_n[1], rhs_n[2], rhs_f[0], rhs_f[1], rhs_f[2]])
     return ca.vertcat(*x[:3]), ca.vertcat(*x[3:])

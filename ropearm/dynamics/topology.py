@@ -2,17 +2,27 @@
 
 Two model descriptions with the same topology share one expression graph and one compiled
 library; every number (masses, lengths, rope moduli, hole positions, friction, pretension,
-elasticity law) is a run-time parameter. The topology is: the group sizes and, for every
-driving rope, the body of each contact point.
+elasticity law) is a run-time parameter. The topology is: the group sizes, for every
+driving rope the body of each contact point, whether capstan friction is compiled in, and the
+model variant with its formulation (``elastic``/``aba``, ``rigid-connecting`` or ``rigid``
+with ``reduced`` or ``expansion``).
 """
 
 from __future__ import annotations
 
 import hashlib
+import itertools
 import json
 from dataclasses import dataclass
 
 from ..model.description import ModelDescription
+
+VARIANTS = ("elastic", "rigid-connecting", "rigid")
+FORMULATIONS = {
+    "elastic": ("aba",),
+    "rigid-connecting": ("reduced", "expansion"),
+    "rigid": ("reduced", "expansion"),
+}
 
 
 @dataclass(frozen=True, slots=True)
@@ -22,9 +32,34 @@ class Topology:
     group_sizes: tuple[int, ...]
     rope_bodies: tuple[tuple[int, ...], ...]
     capstan: bool = False
+    variant: str = "elastic"
+    formulation: str = "aba"
+    jacobian: bool = False
+
+    def __post_init__(self) -> None:
+        if self.variant not in VARIANTS:
+            raise ValueError(f"variant: must be one of {list(VARIANTS)}, got {self.variant!r}")
+        allowed = FORMULATIONS[self.variant]
+        if self.jacobian and self.formulation == "expansion":
+            raise ValueError(
+                "jacobian: not available for the expansion formulation; use "
+                "the reduced one for implicit integration"
+            )
+        if self.formulation not in allowed:
+            raise ValueError(
+                f"formulation: the {self.variant} variant allows {list(allowed)}, "
+                f"got {self.formulation!r}"
+            )
 
     @classmethod
-    def of(cls, model: ModelDescription, capstan: bool | None = None) -> Topology:
+    def of(
+        cls,
+        model: ModelDescription,
+        capstan: bool | None = None,
+        variant: str = "elastic",
+        formulation: str | None = None,
+        jacobian: bool = False,
+    ) -> Topology:
         """The topology of ``model``; ``capstan`` defaults to whether any rope has friction.
 
         A frictionless topology compiles without the capstan terms (angles, sliding speeds,
@@ -39,11 +74,20 @@ class Topology:
                 "capstan: the model has friction > 0, so capstan=False would "
                 "silently drop it; pass capstan=True or None"
             )
+        if variant not in VARIANTS:
+            raise ValueError(f"variant: must be one of {list(VARIANTS)}, got {variant!r}")
         return cls(
             group_sizes=tuple(len(g.links) for g in model.groups),
             rope_bodies=tuple(tuple(p.body for p in r.points) for r in model.driving_ropes),
             capstan=bool(capstan),
+            variant=variant,
+            formulation=formulation or FORMULATIONS[variant][0],
+            jacobian=bool(jacobian),
         )
+
+    def elastic(self) -> Topology:
+        """The elastic counterpart (same structure), used by the vibration analysis."""
+        return Topology(self.group_sizes, self.rope_bodies, self.capstan)
 
     @property
     def n_links(self) -> int:
@@ -62,14 +106,19 @@ class Topology:
         return len(self.rope_bodies)
 
     @property
+    def n_coordinates(self) -> int:
+        """Joint-like coordinates of the state: joint angles, or group angles if reduced."""
+        return 2 * self.n_groups if self.formulation == "reduced" else self.n_joints
+
+    @property
     def nq(self) -> int:
-        """Configuration size: position (3) + quaternion (4) + joint angles."""
-        return 7 + self.n_joints
+        """Configuration size: position (3) + quaternion (4) + joint (or group) angles."""
+        return 7 + self.n_coordinates
 
     @property
     def nv(self) -> int:
-        """Velocity size: platform twist (6) + joint rates."""
-        return 6 + self.n_joints
+        """Velocity size: platform twist (6) + joint (or group) rates."""
+        return 6 + self.n_coordinates
 
     @property
     def nx(self) -> int:
@@ -87,11 +136,24 @@ class Topology:
             k += n
         return out
 
+    def coupled_pairs(self) -> list[tuple[int, int, int]]:
+        """(group, i0, i1) for every connecting-rope spring (or rigid constraint): joint-angle
+        indices of neighbouring joints of one group about one axis, ordered by group, pair,
+        axis."""
+        out = []
+        for g, links in enumerate(self.group_links()):
+            for k0, k1 in itertools.pairwise(links):
+                out += [(g, 2 * k0 + axis, 2 * k1 + axis) for axis in (0, 1)]
+        return out
+
     def to_dict(self) -> dict:
         return {
             "group_sizes": list(self.group_sizes),
             "rope_bodies": [list(b) for b in self.rope_bodies],
             "capstan": self.capstan,
+            "variant": self.variant,
+            "formulation": self.formulation,
+            "jacobian": self.jacobian,
         }
 
     def digest(self) -> str:

@@ -138,38 +138,55 @@ def parse_signal(d: Any, path: str) -> Signal:
 WRENCH_FIELDS = ("platform_force", "platform_torque", "tip_force", "tip_torque")
 
 
+DRIVE_KEYS = ("l_drive", "motor_tension")
+
+
 @dataclass(frozen=True)
 class InputSchedule:
     """Signals of every input channel; unset channels are zero.
 
-    ``l_drive``: one signal per rope (motor reel-in length, m, positive pulls the rope in);
-    wrenches: three signals each (world frame x, y, z; N or N*m).
+    ``drive``: one signal per rope; ``drive_key`` says what it is: ``l_drive`` (motor reel-in
+    length, m, positive pulls the rope in; elastic ropes) or ``motor_tension`` (N; the rigid
+    variant). Wrenches: three signals each (world frame x, y, z; N or N*m).
     """
 
-    l_drive: tuple[Signal, ...] = ()
+    drive: tuple[Signal, ...] = ()
     platform_force: tuple[Signal, Signal, Signal] = (Constant(), Constant(), Constant())
     platform_torque: tuple[Signal, Signal, Signal] = (Constant(), Constant(), Constant())
     tip_force: tuple[Signal, Signal, Signal] = (Constant(), Constant(), Constant())
     tip_torque: tuple[Signal, Signal, Signal] = (Constant(), Constant(), Constant())
+    drive_key: str = "l_drive"
 
     @classmethod
-    def parse(cls, d: Any, n_ropes: int, path: str = "inputs") -> InputSchedule:
+    def parse(
+        cls, d: Any, n_ropes: int, path: str = "inputs", drive_key: str = "l_drive"
+    ) -> InputSchedule:
         """From JSON: ``{"l_drive": [signal per rope] | signal, "tip_force": [sx, sy, sz],
-        ...}``."""
+        ...}`` (``motor_tension`` instead of ``l_drive`` for the rigid variant)."""
+        if drive_key not in DRIVE_KEYS:
+            raise ValueError(f"drive_key: must be one of {list(DRIVE_KEYS)}, got {drive_key!r}")
         if d is None:
             d = {}
         if isinstance(d, InputSchedule):
-            return d.checked(n_ropes, path)
-        d = ck.mapping(path, d, [], ["l_drive", *WRENCH_FIELDS])
-        ld = d.get("l_drive", 0.0)
+            if d.drive and d.drive_key != drive_key:
+                raise ModelError(f"{path}.{d.drive_key}", f"this model takes {drive_key!r}")
+            d = (
+                d.to_dict()
+                if d.drive
+                else {k: v for k, v in d.to_dict().items() if k not in DRIVE_KEYS}
+            )
+            d = {drive_key if k in DRIVE_KEYS else k: v for k, v in d.items()}
+        d = ck.mapping(path, d, [], [drive_key, *WRENCH_FIELDS])
+        ld = d.get(drive_key, 0.0)
         if isinstance(ld, Sequence) and not isinstance(ld, (str, bytes)):
             if len(ld) != n_ropes:
                 raise ModelError(
-                    f"{path}.l_drive", f"must have one signal per rope ({n_ropes}), got {len(ld)}"
+                    f"{path}.{drive_key}",
+                    f"must have one signal per rope ({n_ropes}), got {len(ld)}",
                 )
-            l_drive = tuple(parse_signal(s, f"{path}.l_drive[{i}]") for i, s in enumerate(ld))
+            drive = tuple(parse_signal(s, f"{path}.{drive_key}[{i}]") for i, s in enumerate(ld))
         else:
-            l_drive = (parse_signal(ld, f"{path}.l_drive"),) * n_ropes
+            drive = (parse_signal(ld, f"{path}.{drive_key}"),) * n_ropes
         wr = {}
         for name in WRENCH_FIELDS:
             val = d.get(name, [0.0, 0.0, 0.0])
@@ -177,18 +194,11 @@ class InputSchedule:
             if len(seq) != 3:
                 raise ModelError(f"{path}.{name}", f"must have 3 signals (x, y, z), got {len(seq)}")
             wr[name] = tuple(parse_signal(s, f"{path}.{name}[{i}]") for i, s in enumerate(seq))
-        return cls(l_drive=l_drive, **wr)
-
-    def checked(self, n_ropes: int, path: str = "inputs") -> InputSchedule:
-        """This schedule validated for a model with ``n_ropes`` ropes (empty l_drive: zero)."""
-        d = self.to_dict()
-        if not self.l_drive:
-            d["l_drive"] = 0.0
-        return InputSchedule.parse(d, n_ropes, path)
+        return cls(drive=drive, drive_key=drive_key, **wr)
 
     def encode(self) -> np.ndarray:
         parts: list[float] = []
-        for s in self.l_drive:
+        for s in self.drive:
             parts += s.encode()
         for name in WRENCH_FIELDS:
             for s in getattr(self, name):
@@ -200,6 +210,6 @@ class InputSchedule:
 
     def to_dict(self) -> dict[str, Any]:
         return {
-            "l_drive": [s.to_dict() for s in self.l_drive],
+            self.drive_key: [s.to_dict() for s in self.drive],
             **{n: [s.to_dict() for s in getattr(self, n)] for n in WRENCH_FIELDS},
         }

@@ -17,6 +17,7 @@ import numpy as np
 from .. import __version__
 from ..compiled import Model
 from ..model import checks as ck
+from ..model.errors import ModelError
 from .result import SimulationResult
 from .signals import InputSchedule
 from .state import check_state, example1_state
@@ -30,7 +31,11 @@ _STATUS_TEXT = {
     2: "the total energy grew by more than the energy limit factor",
     3: "the input signal table is malformed",
     4: "out of memory",
+    5: "the Newton iterations of the implicit method did not converge",
 }
+
+IMPLICIT_METHODS = ("implicit-midpoint",)
+METHODS = ("euler", "rk2", "rk3", "rk4", *IMPLICIT_METHODS)
 
 
 def simulate(
@@ -43,13 +48,18 @@ def simulate(
     decimation: int = 1,
     method: str = "rk4",
     energy_limit_factor: float = 1e3,
+    newton_rtol: float = 1e-10,
+    newton_atol: float = 1e-10,
     progress: ProgressFn | None = None,
 ) -> SimulationResult:
     """Integrate ``model`` from ``x0`` (default: Numerical Example 1's state) to ``t_end`` (s).
 
     ``dt`` is the fixed step (s); when ``t_end`` is not a whole number of steps the last step
     is shortened to end exactly at ``t_end``. Every ``decimation``-th step is kept (and
-    the last one). ``method`` is an explicit Runge-Kutta method of ``ropearm.sim.tableaux``.
+    the last one). ``method`` is an explicit Runge-Kutta method of ``ropearm.sim.tableaux``
+    (``euler``, ``rk2``, ``rk3``, ``rk4``) or ``implicit-midpoint`` (A-stable, symmetric, for
+    steps far above the explicit stability bound; Newton on the generated Jacobian with
+    ``|dx_i| <= newton_atol + newton_rtol |x_i|``, compiled with the Jacobian on first use).
     The run stops early when the state stops being finite or the total energy exceeds
     ``energy_limit_factor`` times its initial value (at least 1 J), and the result says so.
     """
@@ -65,8 +75,17 @@ def simulate(
     last_dt = t_end - n_steps * dt
     if last_dt <= 1e-9 * dt:
         last_dt = 0.0
-    tab = tableau(method)
-    sched = InputSchedule.parse(inputs, model.topology.n_ropes)
+    if method not in METHODS:
+        raise ModelError("method", f"must be one of {list(METHODS)}, got {method!r}")
+    implicit = method in IMPLICIT_METHODS
+    if implicit:
+        newton_rtol = ck.number("newton_rtol", newton_rtol, lo=1e-15, hi=1e-2)
+        newton_atol = ck.number("newton_atol", newton_atol, lo=0.0, hi=1.0)
+        model = model.with_jacobian()
+    else:
+        tab = tableau(method)
+    drive_key = "motor_tension" if model.variant == "rigid" else "l_drive"
+    sched = InputSchedule.parse(inputs, model.topology.n_ropes, drive_key=drive_key)
     table = sched.encode()
     x = check_state(model, example1_state(model) if x0 is None else x0)
     n_ropes = model.topology.n_ropes
@@ -93,12 +112,20 @@ def simulate(
     total_steps = n_steps + (1 if last_dt else 0)
 
     steps, status, t_stop = 0, 0, 0.0
+    newton = np.zeros(2, dtype=np.int64)
     cpu0, wall0 = time.process_time(), time.perf_counter()
     for samples, decim, h in plan:
         t = steps * dt
-        status, done, t_stop, _, xx, yy = lib.integrate(
-            model.p, model.d, x, t, h, samples, decim, table, n_ropes, tab.arrays(), energy_limit
-        )
+        if implicit:
+            status, done, t_stop, _, xx, yy = lib.integrate_implicit(
+                model.p, model.d, x, t, h, samples, decim, table, n_ropes, newton_rtol,
+                newton_atol, 8, energy_limit, newton,
+            )  # fmt: skip
+        else:
+            status, done, t_stop, _, xx, yy = lib.integrate(
+                model.p, model.d, x, t, h, samples, decim, table, n_ropes, tab.arrays(),
+                energy_limit,
+            )  # fmt: skip
         # times from the step count, so that chunking never accumulates round-off
         times.append(t_end if h != dt else (steps + decim * np.arange(1, done + 1)) * dt)
         states.append(xx)
@@ -115,7 +142,13 @@ def simulate(
     message = ""
     if status != 0:
         hint = ""
-        if status in (1, 2):
+        if status in (1, 2) and model.variant == "rigid":
+            hint = (
+                "; rigid ropes at constant motor tension make the straight arm statically "
+                "unstable (negative geometric stiffness of the tensioned ropes, no elastic "
+                "rope stiffness to hold it; see docs/rigid_variants.md)"
+            )
+        elif status in (1, 2) and not implicit:
             hint = (
                 f"; dt = {dt:g} s is probably above the {method} stability bound "
                 "beta / (2 pi f_max) (see `ropearm stability`); reduce dt"
@@ -135,6 +168,18 @@ def simulate(
             "energy_limit_factor": energy_limit_factor,
             "inputs": sched.to_dict(),
             "initial_state": x0_list(states[0][0]),
+            "variant": model.variant,
+            "formulation": model.formulation,
+            **(
+                {
+                    "newton_rtol": newton_rtol,
+                    "newton_atol": newton_atol,
+                    "newton_iterations": int(newton[0]),
+                    "jacobian_updates": int(newton[1]),
+                }
+                if implicit
+                else {}
+            ),
         },
         "library_key": model.built.key,
     }

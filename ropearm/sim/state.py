@@ -78,7 +78,38 @@ def initial_state(model, spec: Mapping[str, Any] | None = None, **fields: Any) -
             )
         )
     rates = _per_joint("initial_state.joint_rates_rad_s", spec.get("joint_rates_rad_s", 0.0), nj)
+    if top.formulation == "reduced":
+        ang = _to_groups(top, ang, "initial_state.joint_angles_rad")
+        rates = _to_groups(top, rates, "initial_state.joint_rates_rad_s")
     return np.concatenate([pos, quat, ang, lin, omega, rates])
+
+
+def _to_groups(top, values: np.ndarray, field: str) -> np.ndarray:
+    """Group values (alpha_g, beta_g) of per-joint values that the rigid connecting ropes
+    allow: equal inside each group, per axis."""
+    out = np.zeros(2 * top.n_groups)
+    for g, links in enumerate(top.group_links()):
+        for axis in (0, 1):
+            vals = values[[2 * k + axis for k in links]]
+            if np.max(np.abs(vals - vals[0])) > 1e-12 * max(1.0, float(np.max(np.abs(vals)))):
+                raise ModelError(
+                    field,
+                    f"must be equal inside every group for the rigid "
+                    f"connecting ropes (group {g}, axis {'xy'[axis]} differs)",
+                )
+            out[2 * g + axis] = vals[0]
+    return out
+
+
+def full_joint_values(top, values: np.ndarray) -> np.ndarray:
+    """Per-joint values from group values (reduced formulation) or unchanged."""
+    if top.formulation != "reduced":
+        return np.asarray(values)
+    values = np.asarray(values)
+    idx = [
+        2 * g + axis for g, links in enumerate(top.group_links()) for _k in links for axis in (0, 1)
+    ]
+    return values[..., idx]
 
 
 EXAMPLE1_STATE = {
@@ -87,6 +118,11 @@ EXAMPLE1_STATE = {
     "joint_angles_rad": 0.0,
     "joint_rates_rad_s": 0.01,
 }
+
+
+def example2_inputs(model) -> dict:
+    """Numerical Example 2: every motor tension constant at the rope's pretension T0 (N)."""
+    return {"motor_tension": [r.pretension_n for r in model.description.driving_ropes]}
 
 
 def example1_state(model) -> np.ndarray:

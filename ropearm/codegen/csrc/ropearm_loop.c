@@ -14,6 +14,9 @@
 #include "ropearm_derived.h"
 #include "ropearm_ode.h"
 #include "ropearm_outputs.h"
+#ifdef RA_WITH_JVP
+#include "ropearm_ode_jvp.h"
+#endif
 
 #define RA_TWO_PI 6.283185307179586476925286766559
 
@@ -22,6 +25,7 @@
 #define RA_ENERGY 2
 #define RA_BADSIGNAL 3
 #define RA_NOMEM 4
+#define RA_NEWTON 5
 
 /* ---------------------------------------------------------------- input signals */
 /*
@@ -108,6 +112,13 @@ static int work_alloc(ra_work* wk) {
 #define RA_MAX3(a, b, c) ((a) > (b) ? ((a) > (c) ? (a) : (c)) : ((b) > (c) ? (b) : (c)))
   casadi_int na = RA_MAX3(a1, a2, a3), nr = RA_MAX3(r1, r2, r3);
   casadi_int ni = RA_MAX3(i1, i2, i3), nw = RA_MAX3(w1, w2, w3);
+#ifdef RA_WITH_JVP
+  ropearm_ode_jvp_work(&a1, &r1, &i1, &w1);
+  na = RA_MAX3(na, a1, 0);
+  nr = RA_MAX3(nr, r1, 0);
+  ni = RA_MAX3(ni, i1, 0);
+  nw = RA_MAX3(nw, w1, 0);
+#endif
   wk->arg = (const casadi_real**)malloc(sizeof(casadi_real*) * (size_t)(na + 1));
   wk->res = (casadi_real**)malloc(sizeof(casadi_real*) * (size_t)(nr + 1));
   wk->iw = (casadi_int*)malloc(sizeof(casadi_int) * (size_t)(ni + 1));
@@ -276,3 +287,190 @@ done:
   free(u);
   return status;
 }
+
+#ifdef RA_WITH_JVP
+/* ---------------------------------------------------------------- implicit midpoint */
+/*
+ * Implicit midpoint rule x1 = x0 + h f((x0 + x1) / 2, t + h / 2): A-stable and symmetric, no
+ * numerical damping of the undamped rope modes (they are aliased, not amplified), quadratic
+ * invariants kept exactly. Newton's method on R(y) = y - x0 - h f((x0 + y) / 2) with the
+ * iteration matrix I - h/2 J, J = df/dx from the generated Jacobian-vector product (one
+ * product per column). The LU factorisation is kept across steps while Newton converges
+ * (contraction below newton_kappa) and refreshed otherwise: modified Newton.
+ */
+static void jvp_call(ra_work* wk, const double* x, const double* u, const double* p,
+                     const double* d, const double* dx, double* out) {
+  wk->arg[0] = x;
+  wk->arg[1] = u;
+  wk->arg[2] = p;
+  wk->arg[3] = d;
+  wk->arg[4] = dx;
+  wk->res[0] = out;
+  ropearm_ode_jvp(wk->arg, wk->res, wk->iw, wk->w, 0);
+}
+
+int ropearm_eval_jvp(const double* x, const double* u, const double* p, const double* d,
+                     const double* dx, double* out) {
+  ra_work wk;
+  if (work_alloc(&wk)) { work_free(&wk); return RA_NOMEM; }
+  jvp_call(&wk, x, u, p, d, dx, out);
+  work_free(&wk);
+  return RA_OK;
+}
+
+/* LU with partial pivoting of the n x n row-major matrix a, in place; 0 on success. */
+static int lu_factor(double* a, int* piv, int n) {
+  for (int k = 0; k < n; ++k) {
+    int m = k;
+    double best = fabs(a[k * n + k]);
+    for (int i = k + 1; i < n; ++i) {
+      double v = fabs(a[i * n + k]);
+      if (v > best) { best = v; m = i; }
+    }
+    if (best == 0.0) return -1;
+    piv[k] = m;
+    if (m != k)
+      for (int j = 0; j < n; ++j) {
+        double t = a[k * n + j];
+        a[k * n + j] = a[m * n + j];
+        a[m * n + j] = t;
+      }
+    double inv = 1.0 / a[k * n + k];
+    for (int i = k + 1; i < n; ++i) {
+      double l = a[i * n + k] * inv;
+      a[i * n + k] = l;
+      if (l != 0.0)
+        for (int j = k + 1; j < n; ++j) a[i * n + j] -= l * a[k * n + j];
+    }
+  }
+  return 0;
+}
+
+/* Solve with the factors of lu_factor: rows were swapped whole, so P b first, then L, U. */
+static void lu_solve(const double* a, const int* piv, int n, double* b) {
+  for (int k = 0; k < n; ++k) {
+    if (piv[k] != k) { double t = b[k]; b[k] = b[piv[k]]; b[piv[k]] = t; }
+  }
+  for (int k = 0; k < n; ++k) {
+    for (int i = k + 1; i < n; ++i) b[i] -= a[i * n + k] * b[k];
+  }
+  for (int i = n - 1; i >= 0; --i) {
+    double s = b[i];
+    for (int j = i + 1; j < n; ++j) s -= a[i * n + j] * b[j];
+    b[i] = s / a[i * n + i];
+  }
+}
+
+/* Iteration matrix I - h/2 J(x, u) factorised into lu. */
+static int newton_matrix(ra_work* wk, const double* x, const double* u, const double* p,
+                         const double* d, double h, int nx, double* lu, int* piv, double* e,
+                         double* col) {
+  for (int j = 0; j < nx; ++j) {
+    memset(e, 0, sizeof(double) * (size_t)nx);
+    e[j] = 1.0;
+    jvp_call(wk, x, u, p, d, e, col);
+    for (int i = 0; i < nx; ++i) lu[i * nx + j] = (i == j ? 1.0 : 0.0) - 0.5 * h * col[i];
+  }
+  return lu_factor(lu, piv, nx);
+}
+
+/*
+ * Same contract as ropearm_integrate; stats[0] += Newton iterations, stats[1] += Jacobian
+ * refreshes. Tolerance on every Newton update: |dx_i| <= atol + rtol |x_i|.
+ */
+int ropearm_integrate_implicit(const double* p, const double* d, double* x, double t0,
+                               double dt, long n_out, long decim, const double* sig,
+                               long sig_len, long n_ropes, double rtol, double atol,
+                               int max_iter, double energy_limit, double* out_t, double* out_x,
+                               double* out_y, long* n_done, double* t_stop, long* stats) {
+  const int nx = ropearm_n_x(), nu = ropearm_n_u(), ny = ropearm_n_y();
+  int status = RA_OK;
+  *n_done = 0;
+  *t_stop = t0;
+  long* off = (long*)malloc(sizeof(long) * (size_t)(n_ropes + 12));
+  double* lu = (double*)malloc(sizeof(double) * (size_t)nx * (size_t)nx);
+  int* piv = (int*)malloc(sizeof(int) * (size_t)nx);
+  double* y = (double*)malloc(sizeof(double) * (size_t)nx * 5);
+  double* u = (double*)malloc(sizeof(double) * (size_t)nu);
+  ra_work wk;
+  int wk_bad = work_alloc(&wk);
+  int have_lu = 0;
+  if (!off || !lu || !piv || !y || !u || wk_bad) { status = RA_NOMEM; goto done; }
+  if (sig_index(sig, sig_len, n_ropes + 12, off)) { status = RA_BADSIGNAL; goto done; }
+  double* mid = y + nx;
+  double* f = y + 2 * nx;
+  double* r = y + 3 * nx;
+  double* e = y + 4 * nx;
+  const int i_ke = ny - 12;
+  long step = 0;
+  for (long s = 0; s < n_out; ++s) {
+    for (long m = 0; m < decim; ++m, ++step) {
+      double t = t0 + (double)step * dt;
+      inputs_at(sig, off, n_ropes, t + 0.5 * dt, u);
+      /* start from the last state: one exact-Jacobian step solves a linear problem */
+      memcpy(y, x, sizeof(double) * (size_t)nx);
+      int converged = 0;
+      for (int attempt = 0; attempt < 2 && !converged; ++attempt) {
+        if (!have_lu || attempt > 0) {
+          for (int j = 0; j < nx; ++j) mid[j] = 0.5 * (x[j] + y[j]);
+          if (newton_matrix(&wk, mid, u, p, d, dt, nx, lu, piv, e, r)) {
+            status = RA_NEWTON;
+            goto fail;
+          }
+          have_lu = 1;
+          stats[1] += 1;
+        }
+        double prev = HUGE_VAL;
+        for (int it = 0; it < max_iter; ++it) {
+          for (int j = 0; j < nx; ++j) mid[j] = 0.5 * (x[j] + y[j]);
+          call4(ropearm_ode, &wk, mid, u, p, d, f);
+          for (int j = 0; j < nx; ++j) r[j] = -(y[j] - x[j] - dt * f[j]);
+          lu_solve(lu, piv, nx, r);
+          double worst = 0.0;
+          for (int j = 0; j < nx; ++j) {
+            y[j] += r[j];
+            double ratio = fabs(r[j]) / (atol + rtol * fabs(y[j]));
+            if (!(ratio <= worst)) worst = ratio; /* also catches NaN */
+          }
+          stats[0] += 1;
+          if (worst <= 1.0) { converged = 1; break; }
+          if (!isfinite(worst) || worst > 0.5 * prev) break; /* too slow: refresh J */
+          prev = worst;
+        }
+      }
+      if (!converged) { status = RA_NEWTON; goto fail; }
+      memcpy(x, y, sizeof(double) * (size_t)nx);
+      normalise_quaternion(x);
+      for (int j = 0; j < nx; ++j) {
+        if (!isfinite(x[j])) { status = RA_NONFINITE; goto fail; }
+      }
+    }
+    {
+      double t = t0 + (double)step * dt;
+      inputs_at(sig, off, n_ropes, t, u);
+      double* yy = out_y + s * ny;
+      call4(ropearm_outputs, &wk, x, u, p, d, yy);
+      out_t[s] = t;
+      memcpy(out_x + s * nx, x, sizeof(double) * (size_t)nx);
+      *n_done = s + 1;
+      *t_stop = t;
+      double energy = yy[i_ke] + yy[i_ke + 1] + yy[i_ke + 2];
+      if (!isfinite(energy) || energy > energy_limit) {
+        status = isfinite(energy) ? RA_ENERGY : RA_NONFINITE;
+        goto done;
+      }
+    }
+  }
+  goto done;
+fail:
+  *t_stop = t0 + (double)(step + 1) * dt;
+done:
+  work_free(&wk);
+  free(off);
+  free(lu);
+  free(piv);
+  free(y);
+  free(u);
+  return status;
+}
+#endif

@@ -1,0 +1,160 @@
+"""Rigid-rope variants: reduction and expansion against Pinocchio, against each other, and
+their conservation properties; Numerical Example 2 and why its straight arm is unstable."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+from test_rigid_body_vs_pinocchio import pinocchio_model, rel_err, to_pinocchio
+
+import ropearm
+from ropearm.dynamics.symbolic import constraint_matrix, group_matrix
+from ropearm.model import preset
+from ropearm.sim.state import EXAMPLE1_STATE, example2_inputs, full_joint_values
+
+
+def _consistent_state(model, rng):
+    """A random state that satisfies the rigid connecting constraint (full coordinates)."""
+    top = model.topology
+    quat = rng.normal(size=4)
+    quat /= np.linalg.norm(quat)
+    ga, gr = rng.uniform(-0.05, 0.05, 2 * top.n_groups), rng.normal(size=2 * top.n_groups)
+    t = group_matrix(top)[6:, 6:]
+    return (
+        np.concatenate([rng.normal(size=3), quat, t @ ga, rng.normal(size=6) * 0.3, t @ gr * 0.3]),
+        ga,
+        gr,
+    )
+
+
+def _pinocchio_bias(pm, pd, elastic, x, u):
+    """b = Q - C from Pinocchio, with the rope forces of ropearm as external wrenches."""
+    funcs = elastic.symbolic().analysis_functions()
+    q, v = to_pinocchio(x, elastic.topology.nq)
+    wrenches = np.array(funcs["rope_wrenches"](x, u, elastic.p)).reshape(-1, 6)
+    fext = [pin.Force.Zero() for _ in range(pm.njoints)]
+    for body in range(elastic.topology.n_links + 1):
+        fext[body + 1] = pin.Force(wrenches[body, :3], wrenches[body, 3:])
+    mass = pin.crba(pm, pd, q)
+    mass = np.triu(mass) + np.triu(mass, 1).T
+    return mass, -pin.rnea(pm, pd, q, v, np.zeros(pm.nv), fext)
+
+
+@pytest.mark.parametrize("variant", ["rigid-connecting", "rigid"])
+def test_reduced_and_expanded_dynamics_match_pinocchio(variant):
+    desc = preset("small")
+    reduced = ropearm.Model(desc, variant=variant, formulation="reduced")
+    expanded = ropearm.Model(desc, variant=variant, formulation="expansion")
+    top = expanded.topology
+    pm = pinocchio_model(desc)
+    pd = pm.createData()
+    t = group_matrix(top)
+    g = constraint_matrix(top)
+    rng = np.random.default_rng(2)
+    u = np.zeros(reduced.nu)
+    if variant == "rigid":
+        u[: top.n_ropes] = rng.uniform(100.0, 300.0, top.n_ropes)  # motor tensions (N)
+    for _ in range(10):
+        x, ga, gr = _consistent_state(expanded, rng)
+        # the same rope forces as the elastic model would apply with these tensions
+        ropes_model = expanded
+        funcs = ropes_model.symbolic().analysis_functions()
+        q, v = to_pinocchio(x, top.nq)
+        wr = np.array(funcs["rope_wrenches"](x, u, ropes_model.p)).reshape(-1, 6)
+        fext = [pin.Force.Zero() for _ in range(pm.njoints)]
+        for body in range(top.n_links + 1):
+            fext[body + 1] = pin.Force(wr[body, :3], wr[body, 3:])
+        mass = pin.crba(pm, pd, q)
+        mass = np.triu(mass) + np.triu(mass, 1).T
+        bias = -pin.rnea(pm, pd, q, v, np.zeros(pm.nv), fext)
+        a_red = np.linalg.solve(t.T @ mass @ t, t.T @ bias)
+        xr = np.concatenate([x[:7], ga, x[top.nq : top.nq + 6], gr * 0.3])
+        got_red = reduced.ode(xr, u)[reduced.topology.nq :]
+        assert rel_err(got_red, a_red) <= 1e-9
+        # expansion: the KKT system with ropearm's Baumgarte right-hand side
+        alpha, beta = 2 * expanded.baumgarte_rate, expanded.baumgarte_rate**2
+        gamma = -alpha * g @ x[top.nq :] - beta * g[:, 6:] @ x[7 : top.nq]
+        kkt = np.block([[mass, g.T], [g, np.zeros((g.shape[0], g.shape[0]))]])
+        a_exp = np.linalg.solve(kkt, np.concatenate([bias, gamma]))[: top.nv]
+        got_exp = expanded.ode(x, u)[top.nq :]
+        assert rel_err(got_exp, a_exp) <= 1e-9
+        # on a consistent state both formulations give the same motion
+        assert rel_err(got_exp, t @ got_red) <= 1e-9
+
+
+def test_rigid_energy_plus_motor_work_is_conserved():
+    """Constant motor tensions, no friction: E_kin + sum T l(q) is constant (the motors' work
+    is -T dl). 0.2 s of the small arm at dt = 1e-3 s (before the buckling grows large)."""
+    model = ropearm.Model(preset("small"), variant="rigid")
+    x0 = ropearm.initial_state(model, EXAMPLE1_STATE)
+    res = ropearm.simulate(model, x0, t_end=0.2, dt=1e-3, inputs=example2_inputs(model))
+    assert not res.diverged
+    e = res.output("kinetic_energy") + res.output("rope_energy")
+    exchanged = np.ptp(res.output("kinetic_energy"))
+    assert exchanged > 1e-5 * abs(e[0])  # energy really moves between motion and ropes
+    assert np.max(np.abs(e - e[0])) <= 1e-6 * abs(e[0])
+    assert np.max(np.abs(e - e[0])) <= 1e-6 * exchanged
+
+
+@pytest.mark.slow
+def test_example2_stable_analogue_long_run():
+    """The rigid-connecting paper arm (elastic driving ropes keep it stable) for 100 s:
+    momentum drift <= 1e-9, joints of every group equal to 1e-12 (reduction: exactly)."""
+    model = ropearm.Model(preset("paper"), variant="rigid-connecting")
+    x0 = ropearm.initial_state(model, EXAMPLE1_STATE)
+    res = ropearm.simulate(model, x0, t_end=100.0, dt=2.5e-3, decimation=40)
+    assert not res.diverged, res.message
+    c = res.conservation()
+    assert c["max_rel_err_linear_momentum"] <= 1e-9
+    assert c["max_rel_err_angular_momentum"] <= 1e-9
+    assert np.max(res.output("constraint_violation")) <= 1e-12
+    assert np.max(np.abs(res.output("group_bending"))) > 1e-3  # the arm does move
+
+
+def test_expansion_and_reduction_agree_on_the_tip():
+    """Both formulations of rigid-connecting, RK4 at dt = 5e-4 s (converged: halving the
+    step changes the tip by < 1e-9 m), 0.5 s: tips within 1e-6 m, violation <= 1e-8."""
+    desc = preset("small")
+    red = ropearm.Model(desc, variant="rigid-connecting", formulation="reduced")
+    exp = ropearm.Model(desc, variant="rigid-connecting", formulation="expansion")
+    x_red = ropearm.initial_state(red, EXAMPLE1_STATE)
+    r1 = ropearm.simulate(red, x_red, t_end=0.5, dt=5e-4)
+    r2 = ropearm.simulate(exp, ropearm.initial_state(exp, EXAMPLE1_STATE), t_end=0.5, dt=5e-4)
+    r3 = ropearm.simulate(red, x_red, t_end=0.5, dt=2.5e-4)
+    tip1, tip2 = r1.output("tip_position"), r2.output("tip_position")
+    assert np.max(np.abs(tip1[-1] - r3.output("tip_position")[-1])) < 1e-9
+    assert np.max(np.abs(tip1 - tip2)) <= 1e-6
+    assert np.max(r2.output("constraint_violation")) <= 1e-8
+    angles = full_joint_values(red.topology, r1.state("group_angles"))
+    assert np.allclose(angles, r2.state("joint_angles"), atol=1e-8)
+
+
+def test_example2_buckles_for_a_physical_reason(paper_model):
+    """Rigid ropes at constant tension T pull the straight arm into bending: the rope path
+    between two holes at +-h from a joint shortens as l = 2h + y theta - h theta^2 / 4, so
+    the three ropes of a group (sum y = 0) give d^2(sum l)/d theta^2 = -3 h / 2 per joint:
+    a negative stiffness -3 T h / 2 that the rigid connecting ropes do not resist."""
+    desc = paper_model.description
+    h = 0.005
+    last = [r for r, rope in enumerate(desc.driving_ropes) if rope.name.startswith("rope[4,")]
+    x0 = ropearm.initial_state(paper_model)
+    joint = 2 * (desc.n_links - 3)  # alpha of a joint that only the last group's ropes cross
+    delta = 1e-4
+    lengths = []
+    for s in (-1, 0, 1):
+        x = x0.copy()
+        x[7 + joint] = s * delta
+        lengths.append(paper_model.outputs(x)["rope_length"][last].sum())
+    second = (lengths[0] - 2 * lengths[1] + lengths[2]) / delta**2
+    assert second == pytest.approx(-1.5 * h, rel=1e-4)
+    # ... and Numerical Example 2 as specified therefore collapses instead of running 100 s
+    rigid = paper_model.with_variant("rigid")
+    res = ropearm.simulate(
+        rigid,
+        ropearm.initial_state(rigid, EXAMPLE1_STATE),
+        t_end=100.0,
+        dt=0.1,
+        inputs=example2_inputs(rigid),
+    )
+    assert res.diverged and "statically unstable" in res.message
