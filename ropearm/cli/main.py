@@ -204,6 +204,34 @@ def cmd_stability(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_fmu(args: argparse.Namespace) -> int:
+    from ..compiled import Model
+    from ..fmu.build import build_fmu, fmu_summary
+    from .progress import ProgressBar
+
+    bar = ProgressBar("building FMU", enabled=None if not args.no_progress else False)
+    try:
+        model = Model(
+            model_description(args),
+            variant=args.variant,
+            formulation=args.formulation,
+            capstan=None if args.no_friction else True,
+            progress=lambda stage, f: bar(f, stage),
+        )
+        path = build_fmu(
+            model,
+            args.out,
+            fmi=args.fmi,
+            method=args.method,
+            internal_step=args.internal_step,
+            progress=lambda stage, f: bar(f, stage),
+        )
+    finally:
+        bar.close()
+    print_json(fmu_summary(path))
+    return 0
+
+
 def cmd_report(args: argparse.Namespace) -> int:
     from ..report import write_report
 
@@ -281,6 +309,26 @@ def parser() -> argparse.ArgumentParser:
     )
     s.add_argument("--json", action="store_true", help="print one JSON object")
     s.set_defaults(func=cmd_stability)
+
+    s = sub.add_parser("fmu", help="build an FMI 2.0 / 3.0 co-simulation FMU")
+    s.add_argument("action", choices=["build"])
+    model_args(s)
+    s.add_argument("--variant", default="elastic", choices=["elastic", "rigid-connecting", "rigid"])
+    s.add_argument("--formulation", choices=["reduced", "expansion"])
+    s.add_argument("--fmi", type=int, default=2, choices=[2, 3])
+    s.add_argument("--method", default="rk4", choices=["rk4", "implicit"])
+    s.add_argument(
+        "--internal-step",
+        type=float,
+        help="internal step (s); default: the largest 1 ms / n <= 0.9 x RK4 bound",
+    )
+    s.add_argument(
+        "--no-friction",
+        action="store_true",
+        help="leave the capstan terms out (faster; friction not tunable)",
+    )
+    s.add_argument("-o", "--out", required=True, metavar="OUT.fmu")
+    s.set_defaults(func=cmd_fmu)
 
     s = sub.add_parser("report", help="regenerate the reproduction report and its figures")
     s.add_argument("--out", default="docs/reproduction.md", help="docs/reproduction.md")

@@ -26,7 +26,8 @@ from ..dynamics.topology import Topology
 from .cache import cache_dir, compiler, library_key
 
 CSRC = Path(__file__).resolve().parent / "csrc"
-CFLAGS = ["-O1", "-fPIC", "-fno-math-errno", "-fno-trapping-math"]
+# generated code: hidden symbols, so the same objects also serve the FMU binaries
+CFLAGS = ["-O1", "-fPIC", "-fvisibility=hidden", "-fno-math-errno", "-fno-trapping-math"]
 LIB_NAME = "libropearm_model.so"
 
 Progress = Callable[[str, float], None]
@@ -48,6 +49,11 @@ class BuiltLibrary:
     def sources(self) -> list[Path]:
         """The C sources of the model (for FMU source distributions)."""
         return [self.directory / f"ropearm_{n}.c" for n in self.meta["generated"]]
+
+    @property
+    def objects(self) -> list[Path]:
+        """The compiled generated code (position independent, symbols hidden)."""
+        return [self.directory / f"ropearm_{n}.o" for n in self.meta["generated"]]
 
 
 def _no_progress(stage: str, fraction: float) -> None:
@@ -127,8 +133,7 @@ def _compile(out_dir: Path, meta: dict, progress: Progress) -> float:
         capture_output=True,
         text=True,
     )
-    for obj in [*objs, loop_obj]:
-        obj.unlink()
+    loop_obj.unlink()  # the generated objects stay: FMU builds link them again
     return time.perf_counter() - t0
 
 

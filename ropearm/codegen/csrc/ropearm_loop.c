@@ -35,6 +35,7 @@
  *   (rates are right derivatives: at a corner the rate of the segment that starts there)
  *   kind 2 sine:     [offset, amplitude, frequency_hz, phase_rad]
  *   kind 3 table:    [m, t_0..t_(m-1), v_0..v_(m-1)] piecewise linear, held outside
+ *   kind 4 linear:   [t_0, value, slope]: value + slope (t - t_0) (the FMU's inputs)
  * Channels: l_drive of every rope (their time derivative gives l_drive_rate), then the
  * 12 wrench components (platform force, platform torque, tip force, tip torque).
  */
@@ -71,6 +72,9 @@ static double sig_eval(const double* s, double t, double* rate) {
       *rate = (vs[hi] - vs[lo]) / (ts[hi] - ts[lo]);
       return vs[lo] + (t - ts[lo]) * *rate;
     }
+    case 4:
+      *rate = a[2];
+      return a[1] + a[2] * (t - a[0]);
     default:
       return NAN;
   }

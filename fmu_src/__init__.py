@@ -1,0 +1,1 @@
+"""C sources of ropearm's FMI wrappers (installed as ``ropearm.fmu_src``; data only)."""
