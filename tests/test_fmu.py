@@ -317,7 +317,6 @@ def test_valgrind_short_run(small_fmus, tmp_path):
     with zipfile.ZipFile(small_fmus[2]) as z:
         z.extractall(d)
     md = read_model_description(small_fmus[2])
-    (tmp_path / "driver.c").write_text(DRIVER)
     exe = tmp_path / "driver"
     subprocess.run(
         [
@@ -326,7 +325,7 @@ def test_valgrind_short_run(small_fmus, tmp_path):
             "-g",
             "-I",
             str(fmi_headers()),
-            str(tmp_path / "driver.c"),
+            str(DRIVER),
             "-o",
             str(exe),
             "-ldl",
