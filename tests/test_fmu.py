@@ -350,3 +350,44 @@ def test_valgrind_short_run(small_fmus, tmp_path):
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert "ok" in proc.stdout
     assert "ERROR SUMMARY: 0 errors" in proc.stderr
+
+
+def test_fmi3_error_cases(small_fmus):
+    md = read_model_description(small_fmus[3])
+    d = extract(small_fmus[3])
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    messages = []
+
+    def make(token):
+        fmu = FMU3Slave(
+            guid=token,
+            unzipDirectory=d,
+            modelIdentifier=md.coSimulation.modelIdentifier,
+            instanceName="e3",
+        )
+        fmu.instantiate(logMessage=lambda env, status, cat, msg: messages.append((status, cat)))
+        return fmu
+
+    with pytest.raises(Exception, match="instantiate"):
+        make("{00000000-0000-0000-0000-000000000000}")
+    fmu = make(md.instantiationToken)
+    with pytest.raises(FMICallException) as info:  # step before initialization
+        fmu.doStep(0.0, 1e-3)
+    assert info.value.status == 3
+    fmu.reset()
+    fmu.enterInitializationMode(startTime=0.0)
+    fmu.exitInitializationMode()
+    for bad in (0.0, -1.0):
+        with pytest.raises(FMICallException):
+            fmu.doStep(0.0, bad)
+    with pytest.raises(FMICallException):
+        fmu.doStep(1.0, 1e-3)  # not the FMU's time
+    with pytest.raises(FMICallException):
+        fmu.setFloat64([vr["tip.force[1]"]], [float("nan")])
+    with pytest.raises(FMICallException):
+        fmu.setFloat64([vr["group[0].damping"]], [-1.0])
+    fmu.doStep(0.0, 1e-3)  # the refused calls left the instance usable
+    assert messages and all(cat in (b"logStatusError", "logStatusError") for _, cat in messages)
+    fmu.terminate()
+    fmu.freeInstance()
+    shutil.rmtree(d, ignore_errors=True)
