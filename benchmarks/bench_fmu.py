@@ -59,7 +59,11 @@ def main() -> None:
             t0 = time.perf_counter()
             ropearm.simulate(model, t_end=1.0, dt=h, decimation=4)
             lib_wall.append(time.perf_counter() - t0)
+        low = []
+        for _ in range(5):
+            low.append(_low_level_run(unzipped, outputs))
     f, r = statistics.median(fmu_wall), statistics.median(lib_wall)
+    low_wall = statistics.median(low)
     z = statistics.median(zip_wall)
     print(f"  internal step                       {h:.3e} s")
     print(f"  FMU build, cold (objects cached)    {cold:.2f} s")
@@ -67,7 +71,38 @@ def main() -> None:
     print(f"  Example 1 via fmpy.simulate_fmu     {f:.3f} s wall (extracted FMU)")
     print(f"  same, from the .fmu (unzip + load)  {z:.3f} s wall")
     print(f"  Example 1 via ropearm.simulate      {r:.3f} s wall")
-    print(f"  overhead of the co-simulation       {100 * (f / r - 1):.1f} %")
+    print(f"  overhead of the co-simulation       {100 * (f / r - 1):.1f} % (fmpy.simulate_fmu)")
+    print(
+        f"  same, plain doStep/getReal loop     {low_wall:.3f} s wall, "
+        f"{100 * (low_wall / r - 1):.1f} % overhead"
+    )
+
+
+def _low_level_run(unzipped: str, outputs: list[str]) -> float:
+    """1000 communication steps through fmpy's low-level API: doStep + getReal only."""
+    from fmpy import read_model_description
+    from fmpy.fmi2 import FMU2Slave
+
+    md = read_model_description(unzipped)
+    vr = [v.valueReference for v in md.modelVariables if v.name in outputs]
+    fmu = FMU2Slave(
+        guid=md.guid,
+        unzipDirectory=unzipped,
+        modelIdentifier=md.coSimulation.modelIdentifier,
+        instanceName="bench",
+    )
+    fmu.instantiate()
+    fmu.setupExperiment(startTime=0.0)
+    fmu.enterInitializationMode()
+    fmu.exitInitializationMode()
+    t0 = time.perf_counter()
+    for k in range(1000):
+        fmu.doStep(k * 1e-3, 1e-3)
+        fmu.getReal(vr)
+    wall = time.perf_counter() - t0
+    fmu.terminate()
+    fmu.freeInstance()
+    return wall
 
 
 if __name__ == "__main__":

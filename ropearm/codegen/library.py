@@ -123,6 +123,19 @@ class CompiledLibrary:
         )
         return out
 
+    def _run(self, fn, n_out: int, before: list, after: list):
+        """Call a C loop ``fn(*before, out_t, out_x, out_y, &n_done, &t_stop, *after)`` and
+        return (status, n_done, t_stop, t, X, Y) trimmed to the samples written."""
+        out_t = np.empty(n_out)
+        out_x = np.empty((n_out, self.nx))
+        out_y = np.empty((n_out, self.ny))
+        n_done = ctypes.c_long(0)
+        t_stop = ctypes.c_double(0.0)
+        status = fn(*before, _ptr(out_t), _ptr(out_x), _ptr(out_y), ctypes.byref(n_done),
+                    ctypes.byref(t_stop), *after)  # fmt: skip
+        k = n_done.value
+        return status, k, t_stop.value, out_t[:k], out_x[:k], out_y[:k]
+
     def integrate_implicit(
         self,
         p,
@@ -142,20 +155,13 @@ class CompiledLibrary:
     ):
         """Implicit midpoint steps in C; like :meth:`integrate`. ``stats`` (int64, 2) gets
         the Newton iterations and Jacobian refreshes added."""
-        out_t = np.empty(n_out)
-        out_x = np.empty((n_out, self.nx))
-        out_y = np.empty((n_out, self.ny))
-        n_done = ctypes.c_long(0)
-        t_stop = ctypes.c_double(0.0)
         table = _f64(table)
-        status = self._lib.ropearm_integrate_implicit(
-            _ptr(p), _ptr(d), _ptr(x), float(t0), float(dt), int(n_out), int(decim),
-            _ptr(table), table.size, n_ropes, float(rtol), float(atol), int(max_iter),
-            float(energy_limit), _ptr(out_t), _ptr(out_x), _ptr(out_y), ctypes.byref(n_done),
-            ctypes.byref(t_stop), stats.ctypes.data_as(_L),
-        )  # fmt: skip
-        k = n_done.value
-        return status, k, t_stop.value, out_t[:k], out_x[:k], out_y[:k]
+        before = [_ptr(p), _ptr(d), _ptr(x), float(t0), float(dt), int(n_out), int(decim),
+                  _ptr(table), table.size, n_ropes, float(rtol), float(atol), int(max_iter),
+                  float(energy_limit)]  # fmt: skip
+        return self._run(
+            self._lib.ropearm_integrate_implicit, n_out, before, [stats.ctypes.data_as(_L)]
+        )
 
     def repeat_ode(self, x, u, p, d, n: int) -> None:
         """Evaluate the right-hand side ``n`` times in C (benchmarks)."""
@@ -202,34 +208,8 @@ class CompiledLibrary:
         """Run ``n_out * decim`` steps in C. Returns (status, n_done, t_stop, t, X, Y); ``x``
         (float64, contiguous) is updated in place to the last state."""
         a, b, c = (_f64(v) for v in tableau)
-        stages = b.size
-        out_t = np.empty(n_out)
-        out_x = np.empty((n_out, self.nx))
-        out_y = np.empty((n_out, self.ny))
-        n_done = ctypes.c_long(0)
-        t_stop = ctypes.c_double(0.0)
         table = _f64(table)
-        status = self._lib.ropearm_integrate(
-            _ptr(p),
-            _ptr(d),
-            _ptr(x),
-            float(t0),
-            float(dt),
-            int(n_out),
-            int(decim),
-            _ptr(table),
-            table.size,
-            n_ropes,
-            stages,
-            _ptr(a),
-            _ptr(b),
-            _ptr(c),
-            float(energy_limit),
-            _ptr(out_t),
-            _ptr(out_x),
-            _ptr(out_y),
-            ctypes.byref(n_done),
-            ctypes.byref(t_stop),
-        )
-        k = n_done.value
-        return status, k, t_stop.value, out_t[:k], out_x[:k], out_y[:k]
+        before = [_ptr(p), _ptr(d), _ptr(x), float(t0), float(dt), int(n_out), int(decim),
+                  _ptr(table), table.size, n_ropes, b.size, _ptr(a), _ptr(b), _ptr(c),
+                  float(energy_limit)]  # fmt: skip
+        return self._run(self._lib.ropearm_integrate, n_out, before, [])
