@@ -330,6 +330,8 @@ def parser() -> argparse.ArgumentParser:
     s.add_argument("-o", "--out", required=True, metavar="OUT.fmu")
     s.set_defaults(func=cmd_fmu)
 
+    sub.add_parser("serve", help="run the HTTP API (see `ropearm serve --help`)")
+
     s = sub.add_parser("report", help="regenerate the reproduction report and its figures")
     s.add_argument("--out", default="docs/reproduction.md", help="docs/reproduction.md")
     s.set_defaults(func=cmd_report)
@@ -347,6 +349,11 @@ def parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    if argv[:1] == ["serve"]:
+        from ropearm.service.server import main as serve
+
+        return serve(argv[1:])
     args = parser().parse_args(argv)
     try:
         return int(args.func(args) or 0)

@@ -1,0 +1,342 @@
+"""The ropearm HTTP API (FastAPI), versioned under /v1.
+
+Configuration (environment): ``ROPEARM_DATA_DIR`` (jobs database and results, default
+``./ropearm-data``), ``ROPEARM_API_TOKEN`` (bearer token required on every route but
+/healthz when set), ``ROPEARM_WORKERS`` (job processes, default the CPU count),
+``ROPEARM_MAX_QUEUE`` (queued jobs before 429, 64), ``ROPEARM_MAX_STEPS`` (per job, 1e7),
+``ROPEARM_MAX_OUTPUT_BYTES`` (per result, 2e8), ``ROPEARM_MAX_WALL_S`` (per job, 3600),
+``ROPEARM_MAX_BODY_BYTES`` (request bodies, 2e6).
+"""
+
+from __future__ import annotations
+
+import hmac
+import io
+import json
+import math
+import os
+import threading
+from contextlib import asynccontextmanager
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+from fastapi import Depends, FastAPI, Header, HTTPException, Query, Request
+from fastapi.responses import FileResponse, JSONResponse, Response
+
+import ropearm
+from ropearm.model import ModelError, preset
+from ropearm.model.presets import PRESETS
+
+from .executor import Executor
+from .jobs import AnalysisSpec, SimulationSpec, build_model, check_simulation, description_of
+from .store import STATUSES, JobStore
+
+
+@dataclass
+class Settings:
+    data_dir: Path = field(
+        default_factory=lambda: Path(os.environ.get("ROPEARM_DATA_DIR", "ropearm-data"))
+    )
+    token: str | None = field(default_factory=lambda: os.environ.get("ROPEARM_API_TOKEN") or None)
+    workers: int = field(
+        default_factory=lambda: int(os.environ.get("ROPEARM_WORKERS", os.cpu_count() or 1))
+    )
+    max_queue: int = field(default_factory=lambda: int(os.environ.get("ROPEARM_MAX_QUEUE", 64)))
+    max_steps: int = field(
+        default_factory=lambda: int(float(os.environ.get("ROPEARM_MAX_STEPS", 1e7)))
+    )
+    max_output_bytes: int = field(
+        default_factory=lambda: int(float(os.environ.get("ROPEARM_MAX_OUTPUT_BYTES", 2e8)))
+    )
+    max_wall_s: float = field(
+        default_factory=lambda: float(os.environ.get("ROPEARM_MAX_WALL_S", 3600))
+    )
+    max_body_bytes: int = field(
+        default_factory=lambda: int(float(os.environ.get("ROPEARM_MAX_BODY_BYTES", 2e6)))
+    )
+
+
+def _error(status: int, field_: str, message: str) -> JSONResponse:
+    return JSONResponse(
+        status_code=status,
+        content={
+            "detail": [
+                {"loc": ["body", *field_.split(".")], "msg": message, "type": "value_error"}
+            ],
+            "field": field_,
+            "message": message,
+        },
+    )
+
+
+def _clean(obj: Any) -> Any:
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {k: _clean(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [_clean(v) for v in obj]
+    return obj
+
+
+def create_app(settings: Settings | None = None) -> FastAPI:
+    settings = settings or Settings()
+    store = JobStore(settings.data_dir)
+    limits = {
+        "max_steps": settings.max_steps,
+        "max_output_bytes": settings.max_output_bytes,
+        "max_wall_s": settings.max_wall_s,
+    }
+    executor = Executor(store, settings.workers, limits)
+    fmu_lock = threading.Lock()
+
+    @asynccontextmanager
+    async def lifespan(app: FastAPI):
+        store.recover()
+        executor.start()
+        yield
+        executor.stop()
+
+    app = FastAPI(
+        title="ropearm",
+        version=ropearm.__version__,
+        lifespan=lifespan,
+        description="Simulation, vibration and step-size analyses and FMUs of "
+        "rope-driven hyper-redundant space manipulators. SI units.",
+    )
+    app.state.store, app.state.executor, app.state.settings = store, executor, settings
+
+    @app.middleware("http")
+    async def limit_body(request: Request, call_next):
+        length = request.headers.get("content-length")
+        if length is not None and (not length.isdigit() or int(length) > settings.max_body_bytes):
+            return _error(413, "body", f"request body over {settings.max_body_bytes} bytes")
+        return await call_next(request)
+
+    @app.exception_handler(ModelError)
+    async def model_error(request: Request, exc: ModelError):
+        return _error(422, exc.field or "body", exc.reason)
+
+    async def auth(authorization: str | None = Header(None, description="Bearer token")) -> None:
+        if settings.token is None:
+            return
+        expected = f"Bearer {settings.token}"
+        if authorization is None or not hmac.compare_digest(authorization, expected):
+            raise HTTPException(
+                401, "missing or wrong bearer token", headers={"WWW-Authenticate": "Bearer"}
+            )
+
+    def job_view(job: dict, request: Request) -> dict:
+        progress = float(job["progress"])
+        eta = None
+        if job["status"] == "running" and job["started"] and progress > 0:
+            import time
+
+            elapsed = time.time() - job["started"]
+            eta = elapsed / progress - elapsed
+        return _clean(
+            {
+                "id": job["id"],
+                "kind": job["kind"],
+                "status": job["status"],
+                "progress": progress,
+                "sim_time_s": job["sim_time"],
+                "t_end_s": job["t_end"],
+                "eta_s": eta,
+                "error": job["error"],
+                "created": job["created"],
+                "started": job["started"],
+                "finished": job["finished"],
+                "summary": job["summary"],
+                "url": str(request.url_for("get_simulation", job_id=job["id"])),
+            }
+        )
+
+    @app.get("/healthz", tags=["service"])
+    def healthz() -> dict:
+        return {
+            "status": "ok",
+            "version": ropearm.__version__,
+            "running": executor.running,
+            "queued": store.count("queued"),
+        }
+
+    v1 = Depends(auth)
+
+    @app.post("/v1/simulations", status_code=202, tags=["simulations"], dependencies=[v1])
+    def submit(
+        spec: SimulationSpec,
+        request: Request,
+        idempotency_key: str | None = Header(None, max_length=200),
+    ) -> JSONResponse:
+        normalised = check_simulation(spec, settings.max_steps)
+        if store.count("queued") >= settings.max_queue:
+            return JSONResponse(
+                status_code=429,
+                headers={"Retry-After": "5"},
+                content={"detail": "the job queue is full, retry later"},
+            )
+        job, new = store.create("simulation", normalised, spec.t_end, idempotency_key)
+        executor.notify()
+        view = job_view(job, request)
+        return JSONResponse(
+            status_code=202 if new else 200, content=view, headers={"Location": view["url"]}
+        )
+
+    @app.get("/v1/simulations", tags=["simulations"], dependencies=[v1])
+    def list_simulations(
+        request: Request,
+        status: Literal["queued", "running", "succeeded", "failed", "cancelled"] | None = None,
+        offset: int = Query(0, ge=0),
+        limit: int = Query(50, ge=1, le=500),
+    ):
+        jobs, total = store.list(status, offset, limit)
+        return {
+            "total": total,
+            "offset": offset,
+            "limit": limit,
+            "items": [job_view(j, request) for j in jobs],
+        }
+
+    def _job(job_id: str) -> dict:
+        import uuid
+
+        try:
+            uuid.UUID(job_id)
+        except ValueError:
+            raise HTTPException(404, "no such job") from None
+        job = store.get(job_id)
+        if job is None:
+            raise HTTPException(404, "no such job")
+        return job
+
+    @app.get("/v1/simulations/{job_id}", tags=["simulations"], dependencies=[v1])
+    async def get_simulation(job_id: str, request: Request) -> dict:
+        # async: one indexed SQLite read, no thread hop, so status stays fast under load
+        return job_view(_job(job_id), request)
+
+    @app.delete("/v1/simulations/{job_id}", tags=["simulations"], dependencies=[v1])
+    def cancel(job_id: str, request: Request) -> dict:
+        job = _job(job_id)
+        if job["status"] not in ("queued", "running"):
+            raise HTTPException(409, f"job is {job['status']}, nothing to cancel")
+        executor.cancel(job_id)
+        return job_view(_job(job_id), request)
+
+    @app.get("/v1/simulations/{job_id}/result", tags=["simulations"], dependencies=[v1])
+    def result(
+        job_id: str,
+        request: Request,
+        format: Literal["json", "csv", "npz"] | None = None,
+        decimation: int = Query(1, ge=1, le=10**6),
+    ):
+        job = _job(job_id)
+        path = store.result_path(job_id)
+        if job["status"] not in ("succeeded", "failed") or not path.is_file():
+            raise HTTPException(409, f"job is {job['status']}; no result")
+        if format is None:
+            accept = request.headers.get("accept", "")
+            format = (
+                "csv"
+                if "text/csv" in accept
+                else ("npz" if "application/octet-stream" in accept else "json")
+            )
+        if format == "npz" and decimation == 1:
+            return FileResponse(
+                path, media_type="application/octet-stream", filename=f"{job_id}.npz"
+            )
+        res = ropearm.SimulationResult.load(path)
+        sel = slice(None, None, decimation)
+        if format == "npz":
+            buf = io.BytesIO()
+            np.savez_compressed(
+                buf,
+                times=res.times[sel],
+                states=res.states[sel],
+                outputs=res.outputs[sel],
+                metadata=np.array(json.dumps(res.metadata)),
+            )
+            return Response(buf.getvalue(), media_type="application/octet-stream")
+        if format == "csv":
+            import tempfile
+
+            with tempfile.TemporaryDirectory() as tmp:
+                sub = ropearm.SimulationResult(
+                    res.times[sel], res.states[sel], res.outputs[sel], res.metadata
+                )
+                text = sub.to_csv(Path(tmp) / "r.csv").read_text()
+            return Response(text, media_type="text/csv")
+        names = [n for n, _ in res._lay()[1].blocks]
+        return _clean(
+            {
+                "times_s": res.times[sel].tolist(),
+                "states": {n: res.state(n)[sel].tolist() for n, _ in res._lay()[0].blocks},
+                "outputs": {n: np.asarray(res.output(n))[sel].tolist() for n in names},
+                "summary": res.summary(),
+                "metadata": res.metadata,
+            }
+        )
+
+    @app.post("/v1/modal", tags=["analyses"], dependencies=[v1])
+    def modal(spec: AnalysisSpec) -> dict:
+        from ropearm.modal import modal_analysis
+
+        description_of(spec)
+        model = build_model(spec.model_dump())
+        res = modal_analysis(
+            model,
+            kc_scale=spec.kc_scale,
+            kd_scale=spec.kd_scale,
+            exact=spec.exact,
+            variant=spec.variant,
+        )
+        return _clean(res.summary())
+
+    @app.post("/v1/stability", tags=["analyses"], dependencies=[v1])
+    def stability(spec: AnalysisSpec) -> dict:
+        from ropearm.stability import stability_analysis
+
+        description_of(spec)
+        model = build_model(spec.model_dump())
+        res = stability_analysis(model, spec.method, measure=spec.measure, variant=spec.variant)
+        return _clean(res.summary())
+
+    @app.get("/v1/fmus", tags=["fmus"], dependencies=[v1])
+    def fmu(
+        preset_name: str = Query("paper", alias="preset"),
+        variant: Literal["elastic", "rigid-connecting", "rigid"] = "elastic",
+        fmi: Literal["2", "3"] = "2",
+    ):
+        from ropearm.fmu import build_fmu
+
+        desc = description_of(AnalysisSpec(preset=preset_name))
+        out = settings.data_dir / "fmus" / f"{desc.name}-{variant}-fmi{fmi}.fmu"
+        out.parent.mkdir(parents=True, exist_ok=True)
+        with fmu_lock:
+            model = ropearm.Model(
+                desc, variant=variant, capstan=True if variant == "elastic" else None
+            )
+            build_fmu(model, out, fmi=int(fmi))
+        return FileResponse(out, media_type="application/octet-stream", filename=out.name)
+
+    preset_list = {
+        "presets": [
+            {"name": n, "description": d.description, "links": d.n_links, "ropes": d.n_ropes}
+            for n, d in ((n, preset(n)) for n in sorted(PRESETS))
+        ]
+    }
+
+    @app.get("/v1/presets", tags=["presets"], dependencies=[v1])
+    def presets() -> dict:
+        return preset_list
+
+    @app.get("/v1/presets/{name}", tags=["presets"], dependencies=[v1])
+    def preset_detail(name: str) -> dict:
+        if name not in PRESETS:
+            raise HTTPException(404, f"unknown preset; known: {sorted(PRESETS)}")
+        return preset(name).to_dict()
+
+    app.state.statuses = STATUSES
+    return app

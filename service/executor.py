@@ -1,0 +1,125 @@
+"""Job execution: a dispatcher thread starts one worker process per running job.
+
+At most ``workers`` jobs run at once (default: the CPU count); the rest wait in the queue,
+whose length is bounded (the API answers 429 when it is full). A job process can be killed at
+any moment, which makes cancellation and the wall-time limit immediate and frees the worker
+slot; the store then records why the job ended.
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+import threading
+import time
+
+from . import worker
+from .store import JobStore
+
+
+class Executor:
+    def __init__(self, store: JobStore, workers: int, limits: dict) -> None:
+        self.store = store
+        self.workers = max(1, workers)
+        self.limits = limits
+        self._ctx = mp.get_context("spawn")
+        self._procs: dict[str, tuple[mp.Process, float]] = {}
+        self._lock = threading.Lock()
+        # held while a job goes from queued to a registered process, and while cancelling
+        self._transition = threading.Lock()
+        self._stop = threading.Event()
+        self._wake = threading.Event()
+        self._thread = threading.Thread(target=self._loop, name="ropearm-dispatch", daemon=True)
+
+    def start(self) -> None:
+        self._thread.start()
+
+    def stop(self) -> None:
+        self._stop.set()
+        self._wake.set()
+        self._thread.join(timeout=5)
+        with self._lock:
+            for job_id, (proc, _) in list(self._procs.items()):
+                proc.kill()
+                proc.join(timeout=5)
+                self.store.set_status(
+                    job_id, "failed", only_if=("running",), error="interrupted by shutdown"
+                )
+            self._procs.clear()
+
+    def notify(self) -> None:
+        self._wake.set()
+
+    @property
+    def running(self) -> int:
+        with self._lock:
+            return len(self._procs)
+
+    def cancel(self, job_id: str) -> bool:
+        """Cancel a queued or running job; True if it was cancelled."""
+        with self._transition:
+            if self.store.set_status(job_id, "cancelled", only_if=("queued",)):
+                return True
+            with self._lock:
+                entry = self._procs.pop(job_id, None)
+        if entry is None:
+            return False
+        proc, _ = entry
+        proc.kill()
+        proc.join(timeout=1.0)
+        self.store.set_status(
+            job_id, "cancelled", only_if=("running",), error="cancelled by request"
+        )
+        self._wake.set()
+        return True
+
+    def _loop(self) -> None:
+        while not self._stop.is_set():
+            self._reap()
+            self._dispatch()
+            self._wake.wait(0.05)
+            self._wake.clear()
+
+    def _reap(self) -> None:
+        now = time.monotonic()
+        with self._lock:
+            items = list(self._procs.items())
+        for job_id, (proc, started) in items:
+            if not proc.is_alive():
+                proc.join()
+                with self._lock:
+                    self._procs.pop(job_id, None)
+                self.store.set_status(
+                    job_id,
+                    "failed",
+                    only_if=("running",),
+                    error=f"worker process exited with code {proc.exitcode}",
+                )
+            elif now - started > self.limits["max_wall_s"]:
+                proc.kill()
+                proc.join(timeout=1.0)
+                with self._lock:
+                    self._procs.pop(job_id, None)
+                self.store.set_status(
+                    job_id,
+                    "failed",
+                    only_if=("running",),
+                    error=f"exceeded the wall-time limit of {self.limits['max_wall_s']} s",
+                )
+
+    def _dispatch(self) -> None:
+        while self.running < self.workers and not self._stop.is_set():
+            with self._transition:
+                job = self.store.next_queued()
+                if job is None:
+                    return
+                if not self.store.set_status(job["id"], "running", only_if=("queued",)):
+                    continue
+                proc = self._ctx.Process(
+                    target=worker.main,
+                    name=f"ropearm-job-{job['id']}",
+                    args=(job["id"], job["spec"], str(self.store.data_dir), self.limits),
+                    daemon=True,
+                )
+                proc.start()
+                with self._lock:
+                    self._procs[job["id"]] = (proc, time.monotonic())

@@ -1,0 +1,178 @@
+"""Job store: SQLite (WAL) for jobs and their metadata, result files beside it.
+
+Every write is a short transaction, so the API process and the job processes can share the
+database. Result files are written to a temporary name and renamed into place, so a result
+that exists is complete. After a restart, jobs that were ``running`` are marked ``failed``
+with the reason ``interrupted by restart`` and ``queued`` jobs stay queued (they run again);
+finished jobs and their results are untouched.
+"""
+
+from __future__ import annotations
+
+import json
+import sqlite3
+import threading
+import time
+import uuid
+from pathlib import Path
+from typing import Any
+
+STATUSES = ("queued", "running", "succeeded", "failed", "cancelled")
+SCHEMA = """
+CREATE TABLE IF NOT EXISTS jobs (
+    id TEXT PRIMARY KEY,
+    kind TEXT NOT NULL,
+    status TEXT NOT NULL,
+    spec TEXT NOT NULL,
+    idempotency_key TEXT UNIQUE,
+    created REAL NOT NULL,
+    started REAL,
+    finished REAL,
+    progress REAL NOT NULL DEFAULT 0,
+    sim_time REAL NOT NULL DEFAULT 0,
+    t_end REAL NOT NULL DEFAULT 0,
+    error TEXT,
+    summary TEXT
+);
+CREATE INDEX IF NOT EXISTS jobs_status ON jobs(status, created);
+"""
+
+
+class JobStore:
+    def __init__(self, data_dir: Path) -> None:
+        self._local = threading.local()
+        self.data_dir = Path(data_dir)
+        self.results = self.data_dir / "results"
+        self.results.mkdir(parents=True, exist_ok=True)
+        self.path = self.data_dir / "jobs.sqlite"
+        with self._connect() as db:
+            db.executescript(SCHEMA)
+
+    def _connect(self) -> sqlite3.Connection:
+        """One connection per thread (autocommit: every statement is its own transaction)."""
+        db = getattr(self._local, "db", None)
+        if db is None:
+            db = sqlite3.connect(self.path, timeout=30.0, isolation_level=None)
+            db.execute("PRAGMA journal_mode=WAL")
+            db.execute("PRAGMA synchronous=NORMAL")
+            db.row_factory = sqlite3.Row
+            self._local.db = db
+        return db
+
+    # ------------------------------------------------------------------ jobs
+    def create(
+        self, kind: str, spec: dict, t_end: float, idempotency_key: str | None = None
+    ) -> tuple[dict, bool]:
+        """A new queued job, or the existing one with the same idempotency key."""
+        with self._connect() as db:
+            if idempotency_key:
+                row = db.execute(
+                    "SELECT * FROM jobs WHERE idempotency_key = ?", (idempotency_key,)
+                ).fetchone()
+                if row:
+                    return self._row(row), False
+            job_id = str(uuid.uuid4())
+            try:
+                db.execute(
+                    "INSERT INTO jobs (id, kind, status, spec, idempotency_key, "
+                    "created, t_end) VALUES (?, ?, 'queued', ?, ?, ?, ?)",
+                    (job_id, kind, json.dumps(spec), idempotency_key, time.time(), t_end),
+                )
+            except sqlite3.IntegrityError:  # the same key submitted concurrently
+                row = db.execute(
+                    "SELECT * FROM jobs WHERE idempotency_key = ?", (idempotency_key,)
+                ).fetchone()
+                return self._row(row), False
+            return self.get(job_id), True
+
+    def get(self, job_id: str) -> dict | None:
+        with self._connect() as db:
+            row = db.execute("SELECT * FROM jobs WHERE id = ?", (job_id,)).fetchone()
+        return self._row(row) if row else None
+
+    def list(self, status: str | None, offset: int, limit: int) -> tuple[list[dict], int]:
+        where, args = ("WHERE status = ?", [status]) if status else ("", [])
+        with self._connect() as db:
+            total = db.execute(f"SELECT COUNT(*) FROM jobs {where}", args).fetchone()[0]
+            rows = db.execute(
+                f"SELECT * FROM jobs {where} ORDER BY created DESC LIMIT ? OFFSET ?",
+                [*args, limit, offset],
+            ).fetchall()
+        return [self._row(r) for r in rows], total
+
+    def count(self, status: str) -> int:
+        with self._connect() as db:
+            return db.execute("SELECT COUNT(*) FROM jobs WHERE status = ?", (status,)).fetchone()[0]
+
+    def next_queued(self) -> dict | None:
+        with self._connect() as db:
+            row = db.execute(
+                "SELECT * FROM jobs WHERE status = 'queued' ORDER BY created LIMIT 1"
+            ).fetchone()
+        return self._row(row) if row else None
+
+    def set_status(
+        self,
+        job_id: str,
+        status: str,
+        *,
+        only_if: tuple[str, ...] | None = None,
+        error: str | None = None,
+        summary: dict | None = None,
+    ) -> bool:
+        now = time.time()
+        fields = ["status = ?"]
+        args: list[Any] = [status]
+        if status == "running":
+            fields.append("started = ?")
+            args.append(now)
+        if status in ("succeeded", "failed", "cancelled"):
+            fields.append("finished = ?")
+            args.append(now)
+        if status == "succeeded":
+            fields.append("progress = 1")
+        if error is not None:
+            fields.append("error = ?")
+            args.append(error)
+        if summary is not None:
+            fields.append("summary = ?")
+            args.append(json.dumps(summary))
+        cond = ""
+        if only_if:
+            cond = f" AND status IN ({','.join('?' * len(only_if))})"
+            args_cond = list(only_if)
+        else:
+            args_cond = []
+        with self._connect() as db:
+            cur = db.execute(
+                f"UPDATE jobs SET {', '.join(fields)} WHERE id = ?{cond}",
+                [*args, job_id, *args_cond],
+            )
+            return cur.rowcount == 1
+
+    def set_progress(self, job_id: str, fraction: float, sim_time: float) -> None:
+        with self._connect() as db:
+            db.execute(
+                "UPDATE jobs SET progress = ?, sim_time = ? WHERE id = ? AND status = 'running'",
+                (fraction, sim_time, job_id),
+            )
+
+    def recover(self) -> int:
+        """After a restart: running jobs cannot be resumed; they fail with a clear reason."""
+        with self._connect() as db:
+            cur = db.execute(
+                "UPDATE jobs SET status = 'failed', finished = ?, error = "
+                "'interrupted by restart' WHERE status = 'running'",
+                (time.time(),),
+            )
+            return cur.rowcount
+
+    def result_path(self, job_id: str) -> Path:
+        return self.results / f"{job_id}.npz"
+
+    @staticmethod
+    def _row(row: sqlite3.Row) -> dict:
+        d = dict(row)
+        d["spec"] = json.loads(d["spec"])
+        d["summary"] = json.loads(d["summary"]) if d["summary"] else None
+        return d

@@ -1,0 +1,271 @@
+"""The HTTP service end to end: a real uvicorn process on a free loopback port."""
+
+from __future__ import annotations
+
+import asyncio
+import io
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from contextlib import contextmanager
+
+import httpx
+import numpy as np
+import pytest
+
+import ropearm
+from ropearm.sim.state import EXAMPLE1_STATE
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@contextmanager
+def server(data_dir, token=None, workers=2, extra_env=None):
+    port = free_port()
+    env = dict(
+        os.environ,
+        ROPEARM_DATA_DIR=str(data_dir),
+        ROPEARM_WORKERS=str(workers),
+        **(extra_env or {}),
+    )
+    env.pop("ROPEARM_API_TOKEN", None)
+    if token:
+        env["ROPEARM_API_TOKEN"] = token
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "ropearm.service", "--port", str(port)],
+        env=env,
+        start_new_session=True,
+        stderr=subprocess.PIPE,
+    )
+    base = f"http://127.0.0.1:{port}"
+    deadline = time.monotonic() + 60
+    while True:
+        try:
+            if httpx.get(f"{base}/healthz", timeout=1.0).status_code == 200:
+                break
+        except httpx.TransportError:
+            pass
+        if proc.poll() is not None or time.monotonic() > deadline:
+            raise RuntimeError(f"server did not start: {proc.stderr.read().decode()[-2000:]}")
+        time.sleep(0.1)
+    headers = {"Authorization": f"Bearer {token}"} if token else {}
+    client = httpx.Client(base_url=base, headers=headers, timeout=30.0)
+    try:
+        yield client, proc
+    finally:
+        client.close()
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGTERM)
+            try:
+                proc.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                os.killpg(proc.pid, signal.SIGKILL)
+
+
+def wait_for(client, job_id, states=("succeeded", "failed", "cancelled"), timeout=120.0):
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        job = client.get(f"/v1/simulations/{job_id}").json()
+        if job["status"] in states:
+            return job
+        time.sleep(0.05)
+    raise AssertionError(f"job {job_id} still {job['status']} after {timeout} s")
+
+
+EXAMPLE1 = {"preset": "small", "t_end": 0.05, "dt": 1e-4, "decimation": 5}
+
+
+def test_example1_end_to_end_equals_the_library(tmp_path):
+    with server(tmp_path) as (client, _):
+        r = client.post("/v1/simulations", json=EXAMPLE1)
+        assert r.status_code == 202
+        job = wait_for(client, r.json()["id"])
+        assert job["status"] == "succeeded", job
+        assert job["progress"] == 1.0
+        jid = job["id"]
+        data = client.get(f"/v1/simulations/{jid}/result").json()
+        npz = np.load(
+            io.BytesIO(
+                client.get(f"/v1/simulations/{jid}/result", params={"format": "npz"}).content
+            )
+        )
+        csv = client.get(
+            f"/v1/simulations/{jid}/result", headers={"Accept": "text/csv"}
+        ).text.splitlines()
+        listing = client.get("/v1/simulations", params={"status": "succeeded"}).json()
+    model = ropearm.Model(ropearm.preset("small"))
+    ref = ropearm.simulate(
+        model, ropearm.initial_state(model, EXAMPLE1_STATE), t_end=0.05, dt=1e-4, decimation=5
+    )
+    assert np.array_equal(npz["states"], ref.states)
+    assert np.allclose(
+        np.array(data["outputs"]["tip_position"]), ref.output("tip_position"), rtol=0, atol=1e-15
+    )
+    assert len(csv) == 1 + ref.times.size and csv[0].startswith("time_s,")
+    assert listing["total"] == 1 and listing["items"][0]["id"] == jid
+
+
+BAD = [
+    ({**EXAMPLE1, "dt": -1.0}, 422, "dt"),
+    ({**EXAMPLE1, "preset": "huge"}, 422, "preset"),
+    ({**EXAMPLE1, "t_end": 1e6}, 422, "t_end"),
+    ({**EXAMPLE1, "variant": "floppy"}, 422, "variant"),
+    ({**EXAMPLE1, "inputs": {"l_drive": [0.0]}}, 422, "inputs.l_drive"),
+    ({**EXAMPLE1, "colour": "red"}, 422, "colour"),
+]
+
+
+def test_bad_input_gets_4xx_naming_the_field(tmp_path):
+    model = ropearm.preset("small").to_dict()
+    model["groups"][0]["links"][1]["mass_kg"] = float("nan")
+    with server(tmp_path) as (client, _):
+        for body, status, field in BAD:
+            r = client.post("/v1/simulations", json=body)
+            assert r.status_code == status, (body, r.text)
+            assert field in json.dumps(r.json()), (field, r.text)
+        r = client.post(
+            "/v1/simulations",
+            content=json.dumps({"model": model, "t_end": 0.01}),
+            headers={"Content-Type": "application/json"},
+        )
+        assert r.status_code == 422 and "groups.0.links.1.mass_kg" in r.text.replace(
+            "[", "."
+        ).replace("]", "")
+        r = client.post(
+            "/v1/simulations", content=b"{not json", headers={"Content-Type": "application/json"}
+        )
+        assert r.status_code == 422
+        r = client.post(
+            "/v1/simulations",
+            content=b"x" * 3_000_000,
+            headers={"Content-Type": "application/json"},
+        )
+        assert r.status_code == 413
+        assert client.get("/v1/simulations/not-a-uuid").status_code == 404
+        assert client.get("/v1/simulations/00000000-0000-0000-0000-000000000000").status_code == 404
+
+
+def test_idempotency_key_returns_the_same_job(tmp_path):
+    with server(tmp_path) as (client, _):
+        a = client.post("/v1/simulations", json=EXAMPLE1, headers={"Idempotency-Key": "k1"})
+        b = client.post("/v1/simulations", json=EXAMPLE1, headers={"Idempotency-Key": "k1"})
+        assert a.status_code == 202 and b.status_code == 200
+        assert a.json()["id"] == b.json()["id"]
+
+
+LONG = {"preset": "small", "t_end": 200.0, "dt": 1e-4, "decimation": 1000}
+
+
+def test_cancel_within_a_second_frees_the_worker(tmp_path):
+    with server(tmp_path, workers=1) as (client, _):
+        jid = client.post("/v1/simulations", json=LONG).json()["id"]
+        wait_for(client, jid, states=("running",))
+        t0 = time.monotonic()
+        r = client.delete(f"/v1/simulations/{jid}")
+        elapsed = time.monotonic() - t0
+        assert r.status_code == 200 and r.json()["status"] == "cancelled"
+        assert elapsed <= 1.0
+        nxt = client.post("/v1/simulations", json=EXAMPLE1).json()["id"]
+        assert wait_for(client, nxt)["status"] == "succeeded"  # the slot was freed
+
+
+def test_restart_after_sigkill_keeps_results(tmp_path):
+    with server(tmp_path, workers=1) as (client, proc):
+        done = client.post("/v1/simulations", json=EXAMPLE1).json()["id"]
+        wait_for(client, done)
+        before = client.get(f"/v1/simulations/{done}/result", params={"format": "npz"}).content
+        running = client.post("/v1/simulations", json=LONG).json()["id"]
+        wait_for(client, running, states=("running",))
+        queued = client.post("/v1/simulations", json=EXAMPLE1).json()["id"]
+        os.killpg(proc.pid, signal.SIGKILL)  # the server and its job processes
+        proc.wait(timeout=10)
+    with server(tmp_path, workers=1) as (client, _):
+        job = client.get(f"/v1/simulations/{running}").json()
+        assert job["status"] == "failed" and job["error"] == "interrupted by restart"
+        assert wait_for(client, queued)["status"] == "succeeded"  # re-queued and run
+        after = client.get(f"/v1/simulations/{done}/result", params={"format": "npz"}).content
+        assert after == before
+
+
+def test_token_and_binding(tmp_path):
+    with server(tmp_path, token="s3cret") as (client, _):
+        base = str(client.base_url)
+        assert httpx.get(f"{base}/healthz").status_code == 200
+        for method, path in (
+            ("GET", "/v1/presets"),
+            ("GET", "/v1/simulations"),
+            ("POST", "/v1/simulations"),
+            ("POST", "/v1/modal"),
+        ):
+            assert httpx.request(method, base + path, json={}).status_code == 401
+            assert (
+                httpx.request(
+                    method, base + path, json={}, headers={"Authorization": "Bearer wrong"}
+                ).status_code
+                == 401
+            )
+        assert client.get("/v1/presets").status_code == 200
+    env = dict(os.environ)
+    env.pop("ROPEARM_API_TOKEN", None)
+    proc = subprocess.run(
+        [sys.executable, "-m", "ropearm.service", "--host", "0.0.0.0"],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert proc.returncode == 2 and "refusing" in proc.stderr
+
+
+def test_analyses_and_presets(tmp_path):
+    with server(tmp_path) as (client, _):
+        modal = client.post("/v1/modal", json={"preset": "small"}).json()
+        assert modal["n_rigid_body_modes"] == 6
+        assert modal["frequencies_hz"] == sorted(modal["frequencies_hz"])
+        st = client.post("/v1/stability", json={"preset": "small"}).json()
+        assert st["beta_imag"] == pytest.approx(2 * np.sqrt(2))
+        assert st["f_max_hz"] == pytest.approx(modal["f_max_hz"])
+        names = [p["name"] for p in client.get("/v1/presets").json()["presets"]]
+        assert "paper" in names
+        assert client.get("/v1/presets/small").json()["name"] == "small"
+        assert client.get("/v1/presets/none").status_code == 404
+
+
+async def _status_burst(base: str, ids: list[str], n: int) -> list[tuple[int, float]]:
+    """n status requests in flight at once from one asyncio client (the load generator must
+    not be the bottleneck)."""
+    async with httpx.AsyncClient(
+        base_url=base, timeout=10.0, limits=httpx.Limits(max_connections=n)
+    ) as ac:
+
+        async def one(i):
+            t0 = time.perf_counter()
+            r = await ac.get(f"/v1/simulations/{ids[i % len(ids)]}")
+            return r.status_code, time.perf_counter() - t0
+
+        return await asyncio.gather(*(one(i) for i in range(n)))
+
+
+def test_load_status_requests_while_jobs_run(tmp_path):
+    """8 jobs queued on 2 workers and 200 status requests in flight at once: no error, and
+    the 99th percentile latency below a generous 3 s (client and server share the 2 cores;
+    benchmarks/bench_service.py reports the figure)."""
+    with server(tmp_path, workers=2) as (client, _):
+        ids = [
+            client.post("/v1/simulations", json={**EXAMPLE1, "t_end": 0.5}).json()["id"]
+            for _ in range(8)
+        ]
+        results = asyncio.run(_status_burst(str(client.base_url), ids, 200))
+        assert all(code == 200 for code, _ in results)
+        p99 = float(np.percentile([dt for _, dt in results], 99))
+        assert p99 <= 3.0
+        for jid in ids:
+            assert wait_for(client, jid)["status"] == "succeeded"
