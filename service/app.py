@@ -119,6 +119,15 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     async def model_error(request: Request, exc: ModelError):
         return _error(422, exc.field or "body", exc.reason)
 
+    @app.exception_handler(ValueError)
+    async def value_error(request: Request, exc: ValueError):
+        # ropearm's ValueErrors read "field: what is wrong"
+        text = str(exc)
+        name, _, msg = text.partition(": ")
+        if not msg or " " in name:
+            name, msg = "body", text
+        return _error(422, name, msg)
+
     async def auth(authorization: str | None = Header(None, description="Bearer token")) -> None:
         if settings.token is None:
             return
@@ -165,7 +174,26 @@ def create_app(settings: Settings | None = None) -> FastAPI:
 
     v1 = Depends(auth)
 
-    @app.post("/v1/simulations", status_code=202, tags=["simulations"], dependencies=[v1])
+    def codes(*extra: int) -> dict:
+        """Documented error responses (every error body is JSON with a ``detail``)."""
+        texts = {
+            400: "unreadable request body",
+            401: "missing or wrong bearer token",
+            404: "no such job or preset",
+            409: "the job is not in a state for this",
+            413: "request body too large",
+            422: "invalid field (named in detail)",
+            429: "job queue full (see Retry-After)",
+        }
+        return {c: {"description": texts[c]} for c in (400, 401, 413, 422, *extra)}
+
+    @app.post(
+        "/v1/simulations",
+        status_code=202,
+        tags=["simulations"],
+        dependencies=[v1],
+        responses={200: {"description": "the existing job of this Idempotency-Key"}, **codes(429)},
+    )
     def submit(
         spec: SimulationSpec,
         request: Request,
@@ -185,11 +213,11 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             status_code=202 if new else 200, content=view, headers={"Location": view["url"]}
         )
 
-    @app.get("/v1/simulations", tags=["simulations"], dependencies=[v1])
+    @app.get("/v1/simulations", tags=["simulations"], dependencies=[v1], responses=codes())
     def list_simulations(
         request: Request,
         status: Literal["queued", "running", "succeeded", "failed", "cancelled"] | None = None,
-        offset: int = Query(0, ge=0),
+        offset: int = Query(0, ge=0, le=10**9),
         limit: int = Query(50, ge=1, le=500),
     ):
         jobs, total = store.list(status, offset, limit)
@@ -212,12 +240,19 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             raise HTTPException(404, "no such job")
         return job
 
-    @app.get("/v1/simulations/{job_id}", tags=["simulations"], dependencies=[v1])
+    @app.get(
+        "/v1/simulations/{job_id}", tags=["simulations"], dependencies=[v1], responses=codes(404)
+    )
     async def get_simulation(job_id: str, request: Request) -> dict:
         # async: one indexed SQLite read, no thread hop, so status stays fast under load
         return job_view(_job(job_id), request)
 
-    @app.delete("/v1/simulations/{job_id}", tags=["simulations"], dependencies=[v1])
+    @app.delete(
+        "/v1/simulations/{job_id}",
+        tags=["simulations"],
+        dependencies=[v1],
+        responses=codes(404, 409),
+    )
     def cancel(job_id: str, request: Request) -> dict:
         job = _job(job_id)
         if job["status"] not in ("queued", "running"):
@@ -225,7 +260,18 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         executor.cancel(job_id)
         return job_view(_job(job_id), request)
 
-    @app.get("/v1/simulations/{job_id}/result", tags=["simulations"], dependencies=[v1])
+    @app.get(
+        "/v1/simulations/{job_id}/result",
+        tags=["simulations"],
+        dependencies=[v1],
+        responses={
+            200: {
+                "description": "the result as JSON, CSV or NPZ",
+                "content": {"application/json": {}, "text/csv": {}, "application/octet-stream": {}},
+            },
+            **codes(404, 409),
+        },
+    )
     def result(
         job_id: str,
         request: Request,
@@ -279,7 +325,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             }
         )
 
-    @app.post("/v1/modal", tags=["analyses"], dependencies=[v1])
+    @app.post("/v1/modal", tags=["analyses"], dependencies=[v1], responses=codes())
     def modal(spec: AnalysisSpec) -> dict:
         from ropearm.modal import modal_analysis
 
@@ -294,7 +340,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         )
         return _clean(res.summary())
 
-    @app.post("/v1/stability", tags=["analyses"], dependencies=[v1])
+    @app.post("/v1/stability", tags=["analyses"], dependencies=[v1], responses=codes())
     def stability(spec: AnalysisSpec) -> dict:
         from ropearm.stability import stability_analysis
 
@@ -303,7 +349,15 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         res = stability_analysis(model, spec.method, measure=spec.measure, variant=spec.variant)
         return _clean(res.summary())
 
-    @app.get("/v1/fmus", tags=["fmus"], dependencies=[v1])
+    @app.get(
+        "/v1/fmus",
+        tags=["fmus"],
+        dependencies=[v1],
+        responses={
+            200: {"description": "the FMU (zip)", "content": {"application/octet-stream": {}}},
+            **codes(),
+        },
+    )
     def fmu(
         preset_name: str = Query("paper", alias="preset"),
         variant: Literal["elastic", "rigid-connecting", "rigid"] = "elastic",
@@ -328,11 +382,11 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         ]
     }
 
-    @app.get("/v1/presets", tags=["presets"], dependencies=[v1])
+    @app.get("/v1/presets", tags=["presets"], dependencies=[v1], responses=codes())
     def presets() -> dict:
         return preset_list
 
-    @app.get("/v1/presets/{name}", tags=["presets"], dependencies=[v1])
+    @app.get("/v1/presets/{name}", tags=["presets"], dependencies=[v1], responses=codes(404))
     def preset_detail(name: str) -> dict:
         if name not in PRESETS:
             raise HTTPException(404, f"unknown preset; known: {sorted(PRESETS)}")

@@ -8,7 +8,7 @@ import time
 from types import SimpleNamespace
 from typing import Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator
+from pydantic import BaseModel, ConfigDict, Field, StrictBool, field_validator
 
 import ropearm
 from ropearm.dynamics.topology import Topology
@@ -57,17 +57,17 @@ class AnalysisSpec(BaseModel):
     variant: Literal["elastic", "rigid-connecting"] = "elastic"
     kc_scale: float = Field(1.0, ge=0.0, le=1e6)
     kd_scale: float = Field(1.0, ge=0.0, le=1e6)
-    exact: bool = False
+    exact: StrictBool = False
     method: Literal["euler", "rk2", "rk3", "rk4"] = "rk4"
-    measure: bool = False
+    measure: StrictBool = False
 
 
 def description_of(spec) -> ModelDescription:
-    if (spec.preset is None) == (spec.model is None):
-        raise ModelError("preset", "give exactly one of preset and model")
-    if spec.preset is not None:
+    if spec.preset is not None and spec.model is not None:
+        raise ModelError("preset", "give either preset or model, not both")
+    if spec.model is None:
         try:
-            return preset(spec.preset)
+            return preset(spec.preset or "paper")
         except ValueError as exc:
             raise ModelError("preset", str(exc).split(": ", 1)[-1]) from None
     try:

@@ -6,6 +6,7 @@ import asyncio
 import io
 import json
 import os
+import shutil
 import signal
 import socket
 import subprocess
@@ -269,3 +270,36 @@ def test_load_status_requests_while_jobs_run(tmp_path):
         assert p99 <= 3.0
         for jid in ids:
             assert wait_for(client, jid)["status"] == "succeeded"
+
+
+def test_schemathesis_finds_no_server_error_or_schema_violation(tmp_path):
+    """Property-based requests generated from the OpenAPI document (schemathesis): no 5xx,
+    every status code and content type documented, every response matches its schema.
+    The FMU route is left out (each case would build an FMU); a fixed seed keeps CI
+    reproducible."""
+    st = shutil.which("st") or shutil.which("schemathesis")
+    assert st, "schemathesis is a test dependency"
+    limits = {"ROPEARM_MAX_STEPS": "20000", "ROPEARM_MAX_QUEUE": "1000"}
+    with server(tmp_path, workers=1, extra_env=limits) as (client, _):
+        proc = subprocess.run(
+            [
+                st,
+                "run",
+                f"{client.base_url}/openapi.json",
+                "--max-examples",
+                "25",
+                "--exclude-path",
+                "/v1/fmus",
+                "--seed",
+                "20261213",
+                "--request-timeout",
+                "60",
+                "--checks",
+                "not_a_server_error,response_schema_conformance,"
+                "status_code_conformance,content_type_conformance",
+            ],
+            capture_output=True,
+            text=True,
+            timeout=900,
+        )
+    assert proc.returncode == 0, proc.stdout[-5000:]
