@@ -13,13 +13,12 @@ from __future__ import annotations
 import hmac
 import io
 import json
-import math
 import os
 import threading
 from contextlib import asynccontextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Literal
+from typing import Literal
 
 import numpy as np
 from fastapi import Depends, FastAPI, Header, HTTPException, Query, Request
@@ -28,6 +27,7 @@ from fastapi.responses import FileResponse, JSONResponse, Response
 import ropearm
 from ropearm.model import ModelError, preset
 from ropearm.model.presets import PRESETS
+from ropearm.sim.result import json_safe
 
 from .executor import Executor
 from .jobs import AnalysisSpec, SimulationSpec, build_model, check_simulation, description_of
@@ -69,16 +69,6 @@ def _error(status: int, field_: str, message: str) -> JSONResponse:
             "message": message,
         },
     )
-
-
-def _clean(obj: Any) -> Any:
-    if isinstance(obj, float):
-        return obj if math.isfinite(obj) else None
-    if isinstance(obj, dict):
-        return {k: _clean(v) for k, v in obj.items()}
-    if isinstance(obj, list | tuple):
-        return [_clean(v) for v in obj]
-    return obj
 
 
 def create_app(settings: Settings | None = None) -> FastAPI:
@@ -145,7 +135,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
 
             elapsed = time.time() - job["started"]
             eta = elapsed / progress - elapsed
-        return _clean(
+        return json_safe(
             {
                 "id": job["id"],
                 "kind": job["kind"],
@@ -314,11 +304,11 @@ def create_app(settings: Settings | None = None) -> FastAPI:
                 )
                 text = sub.to_csv(Path(tmp) / "r.csv").read_text()
             return Response(text, media_type="text/csv")
-        names = [n for n, _ in res._lay()[1].blocks]
-        return _clean(
+        names = [n for n, _ in res.layouts()[1].blocks]
+        return json_safe(
             {
                 "times_s": res.times[sel].tolist(),
-                "states": {n: res.state(n)[sel].tolist() for n, _ in res._lay()[0].blocks},
+                "states": {n: res.state(n)[sel].tolist() for n, _ in res.layouts()[0].blocks},
                 "outputs": {n: np.asarray(res.output(n))[sel].tolist() for n in names},
                 "summary": res.summary(),
                 "metadata": res.metadata,
@@ -338,7 +328,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             exact=spec.exact,
             variant=spec.variant,
         )
-        return _clean(res.summary())
+        return json_safe(res.summary())
 
     @app.post("/v1/stability", tags=["analyses"], dependencies=[v1], responses=codes())
     def stability(spec: AnalysisSpec) -> dict:
@@ -347,7 +337,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         description_of(spec)
         model = build_model(spec.model_dump())
         res = stability_analysis(model, spec.method, measure=spec.measure, variant=spec.variant)
-        return _clean(res.summary())
+        return json_safe(res.summary())
 
     @app.get(
         "/v1/fmus",

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import sys
 from pathlib import Path
 from typing import Any
@@ -12,19 +11,10 @@ from typing import Any
 from ..model.errors import ModelError
 
 
-def _clean(obj: Any) -> Any:
-    """JSON-safe: NaN and inf become null."""
-    if isinstance(obj, float):
-        return obj if math.isfinite(obj) else None
-    if isinstance(obj, dict):
-        return {k: _clean(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_clean(v) for v in obj]
-    return obj
-
-
 def print_json(obj: Any) -> None:
-    print(json.dumps(_clean(obj), indent=2))
+    from ..sim.result import json_safe
+
+    print(json.dumps(json_safe(obj), indent=2))
 
 
 def _load_json(path: str, what: str) -> Any:

@@ -17,6 +17,17 @@ from ..dynamics.topology import Topology
 from ..model.description import ModelDescription
 
 
+def json_safe(obj: Any) -> Any:
+    """``obj`` with every NaN or inf float replaced by None (valid JSON)."""
+    if isinstance(obj, float | np.floating):
+        return float(obj) if np.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {k: json_safe(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [json_safe(v) for v in obj]
+    return obj
+
+
 def _rel_drift(series: np.ndarray) -> float:
     """max_t |s(t) - s(0)| / |s(0)| (absolute when |s(0)| is zero)."""
     if series.shape[0] == 0:
@@ -47,6 +58,10 @@ class SimulationResult:
     _layouts: tuple[Layout, Layout] | None = field(default=None, repr=False)
 
     # ------------------------------------------------------------------ access
+    def layouts(self) -> tuple[Layout, Layout]:
+        """The (state, output) layouts of this result's model."""
+        return self._lay()
+
     def _lay(self) -> tuple[Layout, Layout]:
         if self._layouts is None:
             from ..dynamics.layout import output_layout, state_layout

@@ -209,6 +209,29 @@ static void normalise_quaternion(double* x) {
 }
 
 /*
+ * Write output sample s (time t, state x, its outputs) and check the total energy against
+ * energy_limit. The outputs' layout ends with kinetic, spring and rope energy followed by
+ * linear momentum, angular momentum and the centre of mass (3 each): see output_layout.
+ */
+static int record_sample(ra_work* wk, const double* sig, const long* off, long n_ropes,
+                         const double* x, const double* p, const double* d, double* u,
+                         double t, long s, double energy_limit, double* out_t, double* out_x,
+                         double* out_y, long* n_done, double* t_stop) {
+  const int nx = ropearm_n_x(), ny = ropearm_n_y();
+  const int i_ke = ny - 12;
+  inputs_at(sig, off, n_ropes, t, u);
+  double* y = out_y + s * ny;
+  call4(ropearm_outputs, wk, x, u, p, d, y);
+  out_t[s] = t;
+  memcpy(out_x + s * nx, x, sizeof(double) * (size_t)nx);
+  *n_done = s + 1;
+  *t_stop = t;
+  double energy = y[i_ke] + y[i_ke + 1] + y[i_ke + 2];
+  if (!isfinite(energy)) return RA_NONFINITE;
+  return energy > energy_limit ? RA_ENERGY : RA_OK;
+}
+
+/*
  * Integrate with the explicit Runge-Kutta tableau (a: s x s row major, b, c) from state x at
  * time t0 with step dt. Writes n_out samples, each after `decim` steps: time to out_t,
  * state to out_x (n_x each), outputs to out_y (n_y each). x holds the last state on return.
@@ -221,7 +244,7 @@ int ropearm_integrate(const double* p, const double* d, double* x, double t0, do
                       int stages, const double* a, const double* b, const double* c,
                       double energy_limit, double* out_t, double* out_x, double* out_y,
                       long* n_done, double* t_stop) {
-  const int nx = ropearm_n_x(), nu = ropearm_n_u(), ny = ropearm_n_y();
+  const int nx = ropearm_n_x(), nu = ropearm_n_u();
   int status = RA_OK;
   *n_done = 0;
   *t_stop = t0;
@@ -239,9 +262,6 @@ int ropearm_integrate(const double* p, const double* d, double* x, double t0, do
     status = RA_BADSIGNAL;
     goto done;
   }
-  /* ropearm_outputs layout: kinetic, spring and rope energy sit at fixed offsets from the
-     end (see output_layout): ... ke, spring, rope, linear(3), angular(3), com(3). */
-  const int i_ke = ny - 12;
   long step = 0;
   for (long s = 0; s < n_out; ++s) {
     for (long m = 0; m < decim; ++m, ++step) {
@@ -269,19 +289,9 @@ int ropearm_integrate(const double* p, const double* d, double* x, double t0, do
         }
       }
     }
-    double t = t0 + (double)step * dt;
-    inputs_at(sig, off, n_ropes, t, u);
-    double* y = out_y + s * ny;
-    call4(ropearm_outputs, &wk, x, u, p, d, y);
-    out_t[s] = t;
-    memcpy(out_x + s * nx, x, sizeof(double) * (size_t)nx);
-    *n_done = s + 1;
-    *t_stop = t;
-    double energy = y[i_ke] + y[i_ke + 1] + y[i_ke + 2];
-    if (!isfinite(energy) || energy > energy_limit) {
-      status = isfinite(energy) ? RA_ENERGY : RA_NONFINITE;
-      goto done;
-    }
+    status = record_sample(&wk, sig, off, n_ropes, x, p, d, u, t0 + (double)step * dt, s,
+                           energy_limit, out_t, out_x, out_y, n_done, t_stop);
+    if (status != RA_OK) goto done;
   }
 done:
   work_free(&wk);
@@ -387,7 +397,7 @@ int ropearm_integrate_implicit(const double* p, const double* d, double* x, doub
                                long sig_len, long n_ropes, double rtol, double atol,
                                int max_iter, double energy_limit, double* out_t, double* out_x,
                                double* out_y, long* n_done, double* t_stop, long* stats) {
-  const int nx = ropearm_n_x(), nu = ropearm_n_u(), ny = ropearm_n_y();
+  const int nx = ropearm_n_x(), nu = ropearm_n_u();
   int status = RA_OK;
   *n_done = 0;
   *t_stop = t0;
@@ -405,7 +415,6 @@ int ropearm_integrate_implicit(const double* p, const double* d, double* x, doub
   double* f = y + 2 * nx;
   double* r = y + 3 * nx;
   double* e = y + 4 * nx;
-  const int i_ke = ny - 12;
   long step = 0;
   for (long s = 0; s < n_out; ++s) {
     for (long m = 0; m < decim; ++m, ++step) {
@@ -449,21 +458,9 @@ int ropearm_integrate_implicit(const double* p, const double* d, double* x, doub
         if (!isfinite(x[j])) { status = RA_NONFINITE; goto fail; }
       }
     }
-    {
-      double t = t0 + (double)step * dt;
-      inputs_at(sig, off, n_ropes, t, u);
-      double* yy = out_y + s * ny;
-      call4(ropearm_outputs, &wk, x, u, p, d, yy);
-      out_t[s] = t;
-      memcpy(out_x + s * nx, x, sizeof(double) * (size_t)nx);
-      *n_done = s + 1;
-      *t_stop = t;
-      double energy = yy[i_ke] + yy[i_ke + 1] + yy[i_ke + 2];
-      if (!isfinite(energy) || energy > energy_limit) {
-        status = isfinite(energy) ? RA_ENERGY : RA_NONFINITE;
-        goto done;
-      }
-    }
+    status = record_sample(&wk, sig, off, n_ropes, x, p, d, u, t0 + (double)step * dt, s,
+                           energy_limit, out_t, out_x, out_y, n_done, t_stop);
+    if (status != RA_OK) goto done;
   }
   goto done;
 fail:
