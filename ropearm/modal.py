@@ -7,8 +7,8 @@ lengths, ``K_d = diag(E_d A_d / l_d)`` with l_d the rope's path length at q*). C
 the generalized velocities (6 platform twist components in the platform frame, then the joint
 rates), so the free-floating system has 6 zero frequencies.
 
-The mass matrix is the Hessian of the kinetic energy with respect to the velocities, by
-CasADi's automatic differentiation of the symbolic model (no finite differences).
+The mass matrix comes from the composite-rigid-body algorithm on the symbolic model (exact,
+no finite differences); the tests check it against Pinocchio's CRBA.
 """
 
 from __future__ import annotations
@@ -23,6 +23,7 @@ import numpy as np
 import scipy.linalg as sla
 
 from .compiled import Model
+from .dynamics.algorithms import crba
 from .dynamics.symbolic import constraint_matrix, group_matrix
 from .dynamics.topology import Topology
 
@@ -39,11 +40,13 @@ def _build_functions(top: Topology, exact: bool) -> dict[str, ca.Function]:
         xdot = sm.with_derived(sm.xdot)
         # exact linearization of the accelerations about a state (tangent coordinates)
         return {"A": ca.Function("A", [x, u, p], [ca.jacobian(xdot[nq:], x[7:nq]), xdot[nq:]])}
-    ke = sm.with_derived(sm.kinetic_energy)
+    # the composite-rigid-body algorithm on the symbolic chain: O(N^2), exact
+    rows = crba(sm.chain, sm.chain_state)
+    mass = sm.with_derived(ca.vertcat(*[ca.horzcat(*row) for row in rows]))
     lengths = sm.with_derived(sm.y[sm.y_layout.slice("rope_length")])
     xdot = sm.with_derived(sm.xdot)
     return {
-        "M": ca.Function("M", [x, p], [ca.hessian(ke, x[nq:])[0]]),
+        "M": ca.Function("M", [x, p], [mass]),
         "Jl": ca.Function("Jl", [x, u, p], [ca.jacobian(lengths, x[7:nq]), lengths, xdot[nq:]]),
     }
 

@@ -142,6 +142,7 @@ class SymbolicModel:
             X["angular_velocity"],
             rates,
         )
+        self.chain_state = cs
         nn = chain.n_nodes
         last = chain.last
 
