@@ -60,17 +60,22 @@ class Executor:
             if self.store.set_status(job_id, "cancelled", only_if=("queued",)):
                 return True
             with self._lock:
-                entry = self._procs.pop(job_id, None)
-        if entry is None:
-            return False
-        proc, _ = entry
-        proc.kill()
+                entry = self._procs.get(job_id)
+            if entry is None:
+                return False
+            self._end(job_id, entry[0], "cancelled", "cancelled by request")
+            return True
+
+    def _end(self, job_id: str, proc, status: str, error: str) -> None:
+        """Kill a job's process if it still runs, free its slot and record why it ended
+        (a job that finished by itself has recorded its own status already)."""
+        if proc.is_alive():
+            proc.kill()
         proc.join(timeout=1.0)
-        self.store.set_status(
-            job_id, "cancelled", only_if=("running",), error="cancelled by request"
-        )
+        with self._lock:
+            self._procs.pop(job_id, None)
+        self.store.set_status(job_id, status, only_if=("running",), error=error)
         self._wake.set()
-        return True
 
     def _loop(self) -> None:
         while not self._stop.is_set():
@@ -85,25 +90,15 @@ class Executor:
             items = list(self._procs.items())
         for job_id, (proc, started) in items:
             if not proc.is_alive():
-                proc.join()
-                with self._lock:
-                    self._procs.pop(job_id, None)
-                self.store.set_status(
-                    job_id,
-                    "failed",
-                    only_if=("running",),
-                    error=f"worker process exited with code {proc.exitcode}",
+                self._end(
+                    job_id, proc, "failed", f"worker process exited with code {proc.exitcode}"
                 )
             elif now - started > self.limits["max_wall_s"]:
-                proc.kill()
-                proc.join(timeout=1.0)
-                with self._lock:
-                    self._procs.pop(job_id, None)
-                self.store.set_status(
+                self._end(
                     job_id,
+                    proc,
                     "failed",
-                    only_if=("running",),
-                    error=f"exceeded the wall-time limit of {self.limits['max_wall_s']} s",
+                    f"exceeded the wall-time limit of {self.limits['max_wall_s']} s",
                 )
 
     def _dispatch(self) -> None:
