@@ -319,8 +319,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     def modal(spec: AnalysisSpec) -> dict:
         from ropearm.modal import modal_analysis
 
-        description_of(spec)
-        model = build_model(spec.model_dump())
+        model = build_model(spec.model_dump())  # validates the model (422 naming the field)
         res = modal_analysis(
             model,
             kc_scale=spec.kc_scale,
@@ -334,8 +333,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     def stability(spec: AnalysisSpec) -> dict:
         from ropearm.stability import stability_analysis
 
-        description_of(spec)
-        model = build_model(spec.model_dump())
+        model = build_model(spec.model_dump())  # validates the model (422 naming the field)
         res = stability_analysis(model, spec.method, measure=spec.measure, variant=spec.variant)
         return json_safe(res.summary())
 

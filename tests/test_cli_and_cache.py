@@ -90,22 +90,19 @@ def test_cache_is_keyed_by_topology_and_reused_across_processes(tmp_path):
         "m = ropearm.Model(ropearm.preset('small'), progress=lambda s, f: calls.append(s))\n"
         "print(len(calls), m.built.key)\n"
     )
-    first = subprocess.run(
-        [sys.executable, "-c", script],
-        env=env,
-        capture_output=True,
-        text=True,
-        check=True,
-        timeout=600,
-    ).stdout.split()
-    second = subprocess.run(
-        [sys.executable, "-c", script],
-        env=env,
-        capture_output=True,
-        text=True,
-        check=True,
-        timeout=600,
-    ).stdout.split()
+
+    def fresh_process() -> list[str]:
+        return subprocess.run(
+            [sys.executable, "-c", script],
+            env=env,
+            capture_output=True,
+            text=True,
+            check=True,
+            timeout=600,
+        ).stdout.split()
+
+    first = fresh_process()
+    second = fresh_process()
     assert int(first[0]) > 0  # a cold build reports progress
     assert int(second[0]) == 0  # the second process finds it in the cache
     assert first[1] == second[1]
