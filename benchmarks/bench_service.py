@@ -1,13 +1,13 @@
 """HTTP service benchmark (issue 6): status latency under load while jobs run.
 
 Run: ``python benchmarks/bench_service.py``. Starts the server on a free loopback port with 2
-job processes, queues 8 simulation jobs, then sends bursts of status requests (all in flight
-at once, from one asyncio client on the same machine) and prints the latency percentiles.
+job processes, queues 8 simulation jobs, then sends rounds of status requests, n in flight at
+once on n keep-alive connections (a lean asyncio client on the same machine:
+tests/helpers_http_load.py), and prints the latency percentiles and the throughput.
 """
 
 from __future__ import annotations
 
-import asyncio
 import sys
 import tempfile
 import time
@@ -17,8 +17,9 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
+from helpers_http_load import concurrent_gets
 from machine import print_machine
-from test_service import _status_burst, server
+from test_service import server
 
 
 def main() -> None:
@@ -27,13 +28,17 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as d, server(d, workers=2) as (client, _):
         ids = [client.post("/v1/simulations", json=job).json()["id"] for _ in range(8)]
         time.sleep(1.0)  # let the job processes start
-        for n in (1, 20, 50, 200):
-            res = asyncio.run(_status_burst(str(client.base_url), ids, n))
+        paths = [f"/v1/simulations/{jid}" for jid in ids]
+        for n, rounds in ((1, 200), (20, 20), (50, 10), (200, 10)):
+            t0 = time.perf_counter()
+            res = concurrent_gets(str(client.base_url), paths, n, rounds)
+            wall = time.perf_counter() - t0
             lat = np.array([dt for _, dt in res]) * 1e3
             errors = sum(code != 200 for code, _ in res)
             print(
-                f"  {n:4d} concurrent status requests: p50 {np.percentile(lat, 50):7.1f} ms, "
-                f"p99 {np.percentile(lat, 99):7.1f} ms, errors {errors}"
+                f"  {n:4d} concurrent status requests x {rounds:3d} rounds: "
+                f"p50 {np.percentile(lat, 50):6.1f} ms, p99 {np.percentile(lat, 99):6.1f} ms, "
+                f"max {lat.max():6.1f} ms, {len(res) / wall:6.0f} req/s, errors {errors}"
             )
         running = client.get("/v1/simulations", params={"status": "running"}).json()["total"]
         print(f"  jobs running during the bursts: {running} of 2 workers")

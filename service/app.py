@@ -10,18 +10,21 @@ Configuration (environment): ``ROPEARM_DATA_DIR`` (jobs database and results, de
 
 from __future__ import annotations
 
+import gc
 import hmac
 import io
 import json
 import os
 import threading
+import time
 from contextlib import asynccontextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Literal
 
 import numpy as np
-from fastapi import Depends, FastAPI, Header, HTTPException, Query, Request
+from fastapi import FastAPI, Header, HTTPException, Query, Request
+from fastapi.openapi.utils import get_openapi
 from fastapi.responses import FileResponse, JSONResponse, Response
 
 import ropearm
@@ -30,7 +33,16 @@ from ropearm.model.presets import PRESETS
 from ropearm.sim.result import json_safe
 
 from .executor import Executor
-from .jobs import AnalysisSpec, SimulationSpec, build_model, check_simulation, description_of
+from .jobs import (
+    AnalysisSpec,
+    JobList,
+    JobView,
+    SimulationSpec,
+    build_model,
+    check_simulation,
+    description_of,
+)
+from .model_schema import openapi_components
 from .store import STATUSES, JobStore
 
 
@@ -58,6 +70,15 @@ class Settings:
     )
 
 
+JOB_ID_PARAMETER = {
+    "name": "job_id",
+    "in": "path",
+    "required": True,
+    "description": "the job's UUID",
+    "schema": {"type": "string"},
+}
+
+
 def _error(status: int, field_: str, message: str) -> JSONResponse:
     return JSONResponse(
         status_code=status,
@@ -69,6 +90,90 @@ def _error(status: int, field_: str, message: str) -> JSONResponse:
             "message": message,
         },
     )
+
+
+class BodyLimit:
+    """Pure ASGI middleware: 413 for a declared body over ``max_bytes``, and for a streamed
+    one as soon as it exceeds it (Starlette's ``BaseHTTPMiddleware`` costs a task per request,
+    which showed in the status latency under load)."""
+
+    def __init__(self, app, max_bytes: int) -> None:
+        self.app, self.max_bytes = app, max_bytes
+
+    async def __call__(self, scope, receive, send):
+        if scope["type"] != "http":
+            return await self.app(scope, receive, send)
+        for name, value in scope["headers"]:
+            if name == b"content-length":
+                if not value.isdigit() or int(value) > self.max_bytes:
+                    return await self._reject(scope, receive, send)
+                break
+        seen = 0
+
+        async def limited_receive():
+            nonlocal seen
+            message = await receive()
+            seen += len(message.get("body", b""))
+            if seen > self.max_bytes:
+                raise HTTPException(413, f"request body over {self.max_bytes} bytes")
+            return message
+
+        return await self.app(scope, limited_receive, send)
+
+    async def _reject(self, scope, receive, send):
+        response = _error(413, "body", f"request body over {self.max_bytes} bytes")
+        await response(scope, receive, send)
+
+
+class BearerAuth:
+    """Pure ASGI middleware: every path but ``open_paths`` needs ``Authorization: Bearer
+    <token>`` (compared in constant time); 401 with ``WWW-Authenticate`` otherwise."""
+
+    def __init__(self, app, token: str, open_paths: tuple[str, ...]) -> None:
+        self.app, self.open_paths = app, open_paths
+        self.expected = f"Bearer {token}".encode()
+
+    async def __call__(self, scope, receive, send):
+        if scope["type"] == "http" and scope["path"] not in self.open_paths:
+            given = next((v for k, v in scope["headers"] if k == b"authorization"), b"")
+            if not hmac.compare_digest(given, self.expected):
+                response = JSONResponse(
+                    status_code=401,
+                    content={"detail": "missing or wrong bearer token"},
+                    headers={"WWW-Authenticate": "Bearer"},
+                )
+                return await response(scope, receive, send)
+        return await self.app(scope, receive, send)
+
+
+def _openapi_with_bearer(app: FastAPI) -> dict:
+    """The OpenAPI document, declaring the bearer scheme that ``BearerAuth`` enforces."""
+    if app.openapi_schema is None:
+        schema = get_openapi(
+            title=app.title,
+            version=app.version,
+            description=app.description,
+            routes=app.routes,
+        )
+        schema.setdefault("components", {})["securitySchemes"] = {
+            "bearer": {
+                "type": "http",
+                "scheme": "bearer",
+                "description": "required on every route but /healthz when the server has "
+                "ROPEARM_API_TOKEN set",
+            }
+        }
+        model_ref, components = openapi_components()
+        schema["components"]["schemas"].update(components)
+        for spec in ("SimulationSpec", "AnalysisSpec"):
+            prop = schema["components"]["schemas"][spec]["properties"]["model"]
+            prop["anyOf"] = [model_ref, {"type": "null"}]
+        for path, ops in schema["paths"].items():
+            if path != "/healthz":
+                for op in ops.values():
+                    op["security"] = [{"bearer": []}]
+        app.openapi_schema = schema
+    return app.openapi_schema
 
 
 def create_app(settings: Settings | None = None) -> FastAPI:
@@ -86,6 +191,9 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     async def lifespan(app: FastAPI):
         store.recover()
         executor.start()
+        # the imports and app objects never become garbage: keep them out of the collector's
+        # full passes, which otherwise show as latency spikes under load
+        gc.freeze()
         yield
         executor.stop()
 
@@ -98,12 +206,10 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     )
     app.state.store, app.state.executor, app.state.settings = store, executor, settings
 
-    @app.middleware("http")
-    async def limit_body(request: Request, call_next):
-        length = request.headers.get("content-length")
-        if length is not None and (not length.isdigit() or int(length) > settings.max_body_bytes):
-            return _error(413, "body", f"request body over {settings.max_body_bytes} bytes")
-        return await call_next(request)
+    app.add_middleware(BodyLimit, max_bytes=settings.max_body_bytes)
+    if settings.token is not None:
+        app.add_middleware(BearerAuth, token=settings.token, open_paths=("/healthz",))
+    app.openapi = lambda: _openapi_with_bearer(app)
 
     @app.exception_handler(ModelError)
     async def model_error(request: Request, exc: ModelError):
@@ -118,40 +224,27 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             name, msg = "body", text
         return _error(422, name, msg)
 
-    async def auth(authorization: str | None = Header(None, description="Bearer token")) -> None:
-        if settings.token is None:
-            return
-        expected = f"Bearer {settings.token}"
-        if authorization is None or not hmac.compare_digest(authorization, expected):
-            raise HTTPException(
-                401, "missing or wrong bearer token", headers={"WWW-Authenticate": "Bearer"}
-            )
-
     def job_view(job: dict, request: Request) -> dict:
         progress = float(job["progress"])
         eta = None
         if job["status"] == "running" and job["started"] and progress > 0:
-            import time
-
             elapsed = time.time() - job["started"]
             eta = elapsed / progress - elapsed
-        return json_safe(
-            {
-                "id": job["id"],
-                "kind": job["kind"],
-                "status": job["status"],
-                "progress": progress,
-                "sim_time_s": job["sim_time"],
-                "t_end_s": job["t_end"],
-                "eta_s": eta,
-                "error": job["error"],
-                "created": job["created"],
-                "started": job["started"],
-                "finished": job["finished"],
-                "summary": job["summary"],
-                "url": str(request.url_for("get_simulation", job_id=job["id"])),
-            }
-        )
+        return {
+            "id": job["id"],
+            "kind": job["kind"],
+            "status": job["status"],
+            "progress": progress,
+            "sim_time_s": job["sim_time"],
+            "t_end_s": job["t_end"],
+            "eta_s": eta,
+            "error": job["error"],
+            "created": job["created"],
+            "started": job["started"],
+            "finished": job["finished"],
+            "summary": job["summary"],  # stored JSON-safe
+            "url": f"{str(request.base_url).rstrip('/')}/v1/simulations/{job['id']}",
+        }
 
     @app.get("/healthz", tags=["service"])
     def healthz() -> dict:
@@ -161,8 +254,6 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             "running": executor.running,
             "queued": store.count("queued"),
         }
-
-    v1 = Depends(auth)
 
     def codes(*extra: int) -> dict:
         """Documented error responses (every error body is JSON with a ``detail``)."""
@@ -181,8 +272,11 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         "/v1/simulations",
         status_code=202,
         tags=["simulations"],
-        dependencies=[v1],
-        responses={200: {"description": "the existing job of this Idempotency-Key"}, **codes(429)},
+        response_model=JobView,
+        responses={
+            200: {"description": "the existing job of this Idempotency-Key", "model": JobView},
+            **codes(429),
+        },
     )
     def submit(
         spec: SimulationSpec,
@@ -203,7 +297,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             status_code=202 if new else 200, content=view, headers={"Location": view["url"]}
         )
 
-    @app.get("/v1/simulations", tags=["simulations"], dependencies=[v1], responses=codes())
+    @app.get("/v1/simulations", tags=["simulations"], response_model=JobList, responses=codes())
     def list_simulations(
         request: Request,
         status: Literal["queued", "running", "succeeded", "failed", "cancelled"] | None = None,
@@ -231,16 +325,22 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         return job
 
     @app.get(
-        "/v1/simulations/{job_id}", tags=["simulations"], dependencies=[v1], responses=codes(404)
+        "/v1/simulations/{job_id}",
+        tags=["simulations"],
+        response_model=JobView,
+        responses=codes(404),
+        openapi_extra={"parameters": [JOB_ID_PARAMETER]},
     )
-    async def get_simulation(job_id: str, request: Request) -> dict:
-        # async: one indexed SQLite read, no thread hop, so status stays fast under load
-        return job_view(_job(job_id), request)
+    async def get_simulation(request: Request):
+        job_id = request.path_params["job_id"]
+        # the polled route: async (one indexed SQLite read, no thread hop) and answered with
+        # ready JSON bytes, skipping the response model's validation and encoding
+        return Response(json.dumps(job_view(_job(job_id), request)), media_type="application/json")
 
     @app.delete(
         "/v1/simulations/{job_id}",
         tags=["simulations"],
-        dependencies=[v1],
+        response_model=JobView,
         responses=codes(404, 409),
     )
     def cancel(job_id: str, request: Request) -> dict:
@@ -253,7 +353,6 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     @app.get(
         "/v1/simulations/{job_id}/result",
         tags=["simulations"],
-        dependencies=[v1],
         responses={
             200: {
                 "description": "the result as JSON, CSV or NPZ",
@@ -315,7 +414,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             }
         )
 
-    @app.post("/v1/modal", tags=["analyses"], dependencies=[v1], responses=codes())
+    @app.post("/v1/modal", tags=["analyses"], responses=codes())
     def modal(spec: AnalysisSpec) -> dict:
         from ropearm.modal import modal_analysis
 
@@ -329,7 +428,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         )
         return json_safe(res.summary())
 
-    @app.post("/v1/stability", tags=["analyses"], dependencies=[v1], responses=codes())
+    @app.post("/v1/stability", tags=["analyses"], responses=codes())
     def stability(spec: AnalysisSpec) -> dict:
         from ropearm.stability import stability_analysis
 
@@ -340,7 +439,6 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     @app.get(
         "/v1/fmus",
         tags=["fmus"],
-        dependencies=[v1],
         responses={
             200: {"description": "the FMU (zip)", "content": {"application/octet-stream": {}}},
             **codes(),
@@ -370,11 +468,11 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         ]
     }
 
-    @app.get("/v1/presets", tags=["presets"], dependencies=[v1], responses=codes())
+    @app.get("/v1/presets", tags=["presets"], responses=codes())
     def presets() -> dict:
         return preset_list
 
-    @app.get("/v1/presets/{name}", tags=["presets"], dependencies=[v1], responses=codes(404))
+    @app.get("/v1/presets/{name}", tags=["presets"], responses=codes(404))
     def preset_detail(name: str) -> dict:
         if name not in PRESETS:
             raise HTTPException(404, f"unknown preset; known: {sorted(PRESETS)}")

@@ -8,12 +8,16 @@ slot; the store then records why the job ended.
 
 from __future__ import annotations
 
+import contextlib
 import multiprocessing as mp
+import os
 import threading
 import time
 
 from . import worker
 from .store import JobStore
+
+JOB_NICENESS = 10  # job processes yield the CPU to the API process
 
 
 class Executor:
@@ -116,5 +120,9 @@ class Executor:
                     daemon=True,
                 )
                 proc.start()
+                # before the child gets to its imports (a spawned child starts afresh); it may
+                # already have exited, which the reaper records
+                with contextlib.suppress(OSError):
+                    os.setpriority(os.PRIO_PROCESS, proc.pid, JOB_NICENESS)
                 with self._lock:
                     self._procs[job["id"]] = (proc, time.monotonic())

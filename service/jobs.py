@@ -62,6 +62,33 @@ class AnalysisSpec(BaseModel):
     measure: StrictBool = False
 
 
+class JobView(BaseModel):
+    """A job's status as the API reports it. Times are Unix seconds (UTC)."""
+
+    id: str = Field(description="random UUID of the job")
+    kind: Literal["simulation"] = "simulation"
+    status: Literal["queued", "running", "succeeded", "failed", "cancelled"]
+    progress: float = Field(ge=0.0, le=1.0, description="fraction of the simulated time done")
+    sim_time_s: float | None = Field(None, description="simulated time reached (s)")
+    t_end_s: float | None = Field(None, description="simulated time requested (s)")
+    eta_s: float | None = Field(None, description="estimated wall time left (s), when running")
+    error: str | None = Field(None, description="why the job failed or was cancelled")
+    created: float = Field(description="submission time (s since the epoch)")
+    started: float | None = Field(None, description="start time (s since the epoch)")
+    finished: float | None = Field(None, description="end time (s since the epoch)")
+    summary: dict[str, Any] | None = Field(
+        None, description="conservation figures and tension range of a finished run"
+    )
+    url: str = Field(description="this job's status URL")
+
+
+class JobList(BaseModel):
+    total: int = Field(ge=0, description="jobs matching the filter")
+    offset: int = Field(ge=0)
+    limit: int = Field(ge=1)
+    items: list[JobView]
+
+
 def description_of(spec) -> ModelDescription:
     if spec.preset is not None and spec.model is not None:
         raise ModelError("preset", "give either preset or model, not both")

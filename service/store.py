@@ -17,6 +17,8 @@ import uuid
 from pathlib import Path
 from typing import Any
 
+from ropearm.sim.result import json_safe
+
 STATUSES = ("queued", "running", "succeeded", "failed", "cancelled")
 SCHEMA = """
 CREATE TABLE IF NOT EXISTS jobs (
@@ -136,7 +138,7 @@ class JobStore:
             args.append(error)
         if summary is not None:
             fields.append("summary = ?")
-            args.append(json.dumps(summary))
+            args.append(json.dumps(json_safe(summary)))
         cond = ""
         if only_if:
             cond = f" AND status IN ({','.join('?' * len(only_if))})"

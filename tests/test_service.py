@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import asyncio
 import io
 import json
 import os
@@ -17,6 +16,7 @@ from contextlib import contextmanager
 import httpx
 import numpy as np
 import pytest
+from helpers_http_load import concurrent_gets
 
 import ropearm
 from ropearm.sim.state import EXAMPLE1_STATE
@@ -240,34 +240,31 @@ def test_analyses_and_presets(tmp_path):
         assert client.get("/v1/presets/none").status_code == 404
 
 
-async def _status_burst(base: str, ids: list[str], n: int) -> list[tuple[int, float]]:
-    """n status requests in flight at once from one asyncio client (the load generator must
-    not be the bottleneck)."""
-    async with httpx.AsyncClient(
-        base_url=base, timeout=10.0, limits=httpx.Limits(max_connections=n)
-    ) as ac:
-
-        async def one(i):
-            t0 = time.perf_counter()
-            r = await ac.get(f"/v1/simulations/{ids[i % len(ids)]}")
-            return r.status_code, time.perf_counter() - t0
-
-        return await asyncio.gather(*(one(i) for i in range(n)))
+def _count(client, status: str) -> int:
+    return client.get("/v1/simulations", params={"status": status}).json()["total"]
 
 
 def test_load_status_requests_while_jobs_run(tmp_path):
-    """8 jobs queued on 2 workers and 200 status requests in flight at once: no error, and
-    the 99th percentile latency below a generous 3 s (client and server share the 2 cores;
-    benchmarks/bench_service.py reports the figure)."""
+    """8 jobs queued on 2 workers and 200 status requests in flight at once (5 rounds, one
+    keep-alive connection each): no error, and the 99th percentile latency below a generous
+    0.5 s (the load generator shares the 2 cores; benchmarks/bench_service.py reports the
+    figure, about 40 ms)."""
     with server(tmp_path, workers=2) as (client, _):
         ids = [
             client.post("/v1/simulations", json={**EXAMPLE1, "t_end": 0.5}).json()["id"]
             for _ in range(8)
         ]
-        results = asyncio.run(_status_burst(str(client.base_url), ids, 200))
+        paths = [f"/v1/simulations/{jid}" for jid in ids]
+        deadline = time.monotonic() + 60
+        while _count(client, "running") == 0:  # the load must meet running jobs
+            assert time.monotonic() < deadline
+            time.sleep(0.05)
+        results = concurrent_gets(str(client.base_url), paths, 200, rounds=5)
+        assert _count(client, "running") + _count(client, "queued") >= 1
+        assert len(results) == 1000
         assert all(code == 200 for code, _ in results)
         p99 = float(np.percentile([dt for _, dt in results], 99))
-        assert p99 <= 3.0
+        assert p99 <= 0.5
         for jid in ids:
             assert wait_for(client, jid)["status"] == "succeeded"
 
@@ -301,5 +298,6 @@ def test_schemathesis_finds_no_server_error_or_schema_violation(tmp_path):
             capture_output=True,
             text=True,
             timeout=900,
+            cwd=tmp_path,  # its cache of found failures stays out of the checkout
         )
     assert proc.returncode == 0, proc.stdout[-5000:]

@@ -1,0 +1,1 @@
+"""Parameter studies (sweeps) on Dask, local by default."""

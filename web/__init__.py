@@ -1,0 +1,1 @@
+"""Browser viewer (Viser): 3D playback, mode shapes and rope-tension plots."""
