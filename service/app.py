@@ -5,7 +5,8 @@ Configuration (environment): ``ROPEARM_DATA_DIR`` (jobs database and results, de
 /healthz when set), ``ROPEARM_WORKERS`` (job processes, default the CPU count),
 ``ROPEARM_MAX_QUEUE`` (queued jobs before 429, 64), ``ROPEARM_MAX_STEPS`` (per job, 1e7),
 ``ROPEARM_MAX_OUTPUT_BYTES`` (per result, 2e8), ``ROPEARM_MAX_WALL_S`` (per job, 3600),
-``ROPEARM_MAX_BODY_BYTES`` (request bodies, 2e6).
+``ROPEARM_MAX_BODY_BYTES`` (request bodies, 2e6), ``ROPEARM_SNAPSHOT_S`` (how often a running
+job writes its samples so far, 2 s).
 """
 
 from __future__ import annotations
@@ -64,6 +65,9 @@ class Settings:
     )
     max_wall_s: float = field(
         default_factory=lambda: float(os.environ.get("ROPEARM_MAX_WALL_S", 3600))
+    )
+    snapshot_s: float = field(
+        default_factory=lambda: float(os.environ.get("ROPEARM_SNAPSHOT_S", 2.0))
     )
     max_body_bytes: int = field(
         default_factory=lambda: int(float(os.environ.get("ROPEARM_MAX_BODY_BYTES", 2e6)))
@@ -183,6 +187,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         "max_steps": settings.max_steps,
         "max_output_bytes": settings.max_output_bytes,
         "max_wall_s": settings.max_wall_s,
+        "snapshot_s": settings.snapshot_s,
     }
     executor = Executor(store, settings.workers, limits)
     fmu_lock = threading.Lock()

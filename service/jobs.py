@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-import os
 import time
 from types import SimpleNamespace
 from typing import Any, Literal
@@ -186,10 +185,11 @@ def run_simulation(job_id: str, spec: dict, data_dir: str, limits: dict) -> None
             decimation=s.decimation,
             method=s.method,
             progress=progress,
+            snapshot=lambda partial: partial.save(store.partial_path(job_id)),
+            snapshot_every_s=limits.get("snapshot_s", 2.0),
         )
-        tmp = store.result_path(job_id).with_suffix(".partial.npz")
-        res.save(tmp)
-        os.replace(tmp, store.result_path(job_id))
+        res.save(store.result_path(job_id))  # atomic: temporary file, then rename
+        store.partial_path(job_id).unlink(missing_ok=True)
         summary = res.summary()
         if res.diverged:
             store.set_status(

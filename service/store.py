@@ -172,6 +172,10 @@ class JobStore:
     def result_path(self, job_id: str) -> Path:
         return self.results / f"{job_id}.npz"
 
+    def partial_path(self, job_id: str) -> Path:
+        """The samples so far of a running job (rewritten atomically every few seconds)."""
+        return self.results / f"{job_id}.partial.npz"
+
     @staticmethod
     def _row(row: sqlite3.Row) -> dict:
         d = dict(row)

@@ -178,6 +178,29 @@ def test_cancel_within_a_second_frees_the_worker(tmp_path):
         assert wait_for(client, nxt)["status"] == "succeeded"  # the slot was freed
 
 
+def test_a_running_job_writes_its_samples_so_far(tmp_path):
+    """What a viewer plays of a running job: a partial result, rewritten atomically, whose
+    samples grow and are the first samples of the finished run."""
+    with server(tmp_path, workers=1, extra_env={"ROPEARM_SNAPSHOT_S": "0"}) as (client, _):
+        jid = client.post("/v1/simulations", json=LONG).json()["id"]
+        partial = tmp_path / "results" / f"{jid}.partial.npz"
+        deadline = time.monotonic() + 120
+        sizes = []
+        while len(set(sizes)) < 2:
+            assert time.monotonic() < deadline, "no growing partial result"
+            if partial.exists():
+                try:
+                    part = ropearm.SimulationResult.load(partial)
+                except FileNotFoundError:  # replaced between the check and the read
+                    continue
+                assert part.metadata["partial"] is True
+                assert np.all(np.diff(part.times) > 0)
+                sizes.append(part.times.size)
+            time.sleep(0.05)
+        client.delete(f"/v1/simulations/{jid}")
+        assert sizes == sorted(sizes)
+
+
 def test_restart_after_sigkill_keeps_results(tmp_path):
     with server(tmp_path, workers=1) as (client, proc):
         done = client.post("/v1/simulations", json=EXAMPLE1).json()["id"]

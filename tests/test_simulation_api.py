@@ -126,3 +126,24 @@ def test_divergence_stops_with_time_and_hint(small_model):
     assert "diverged at t = " in result.message and "stability bound" in result.message
     assert result.times[-1] < 0.5
     assert np.all(np.isfinite(result.states))
+
+
+def test_snapshots_are_prefixes_of_the_final_run(small_model, monkeypatch):
+    """A running job's partial results (what a viewer of a running job plays) are exactly
+    the first samples of the finished run."""
+    import ropearm.sim.simulate as sim
+
+    monkeypatch.setattr(sim, "CHUNK_STEPS", 50)  # several chunks in a short run
+    parts = []
+    result = ropearm.simulate(
+        small_model, t_end=0.03, dt=1e-4, decimation=5, snapshot=parts.append, snapshot_every_s=0
+    )
+    assert len(parts) >= 5
+    for part in parts:
+        n = part.times.size
+        assert part.metadata["partial"] is True
+        assert 1 < n < result.times.size or part is parts[-1]
+        assert np.array_equal(part.times, result.times[:n])
+        assert np.array_equal(part.states, result.states[:n])
+        assert np.array_equal(part.outputs, result.outputs[:n])
+    assert [p.times.size for p in parts] == sorted({p.times.size for p in parts})

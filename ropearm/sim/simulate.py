@@ -51,6 +51,8 @@ def simulate(
     newton_rtol: float = 1e-10,
     newton_atol: float = 1e-10,
     progress: ProgressFn | None = None,
+    snapshot: Callable[[SimulationResult], None] | None = None,
+    snapshot_every_s: float = 2.0,
 ) -> SimulationResult:
     """Integrate ``model`` from ``x0`` (default: Numerical Example 1's state) to ``t_end`` (s).
 
@@ -60,6 +62,9 @@ def simulate(
     (``euler``, ``rk2``, ``rk3``, ``rk4``) or ``implicit-midpoint`` (A-stable, symmetric, for
     steps far above the explicit stability bound; Newton on the generated Jacobian with
     ``|dx_i| <= newton_atol + newton_rtol |x_i|``, compiled with the Jacobian on first use).
+    ``snapshot``, when given, receives the result so far (metadata ``partial: true``) at most
+    every ``snapshot_every_s`` seconds of wall time, between chunks of the compiled loop (a
+    service job writes it for viewers of a running job).
     The run stops early when the state stops being finite or the total energy exceeds
     ``energy_limit_factor`` times its initial value (at least 1 J), and the result says so.
     """
@@ -111,9 +116,28 @@ def simulate(
         plan.append((1, 1, last_dt))
     total_steps = n_steps + (1 if last_dt else 0)
 
+    metadata = {
+        "ropearm_version": __version__,
+        "model": model.description.to_dict(),
+        "topology": model.topology.to_dict(),
+        "settings": {
+            "t_end_s": t_end,
+            "dt_s": dt,
+            "method": method,
+            "decimation": decimation,
+            "energy_limit_factor": energy_limit_factor,
+            "inputs": sched.to_dict(),
+            "initial_state": x0_list(x),
+            "variant": model.variant,
+            "formulation": model.formulation,
+            **({"newton_rtol": newton_rtol, "newton_atol": newton_atol} if implicit else {}),
+        },
+        "library_key": model.built.key,
+    }
     steps, status, t_stop = 0, 0, 0.0
     newton = np.zeros(2, dtype=np.int64)
     cpu0, wall0 = time.process_time(), time.perf_counter()
+    last_snapshot = wall0
     for samples, decim, h in plan:
         t = steps * dt
         if implicit:
@@ -133,12 +157,26 @@ def simulate(
         steps += done * decim
         if progress is not None:
             progress(steps / total_steps, min(steps * dt, t_end))
+        if snapshot is not None and time.perf_counter() - last_snapshot >= snapshot_every_s:
+            last_snapshot = time.perf_counter()
+            snapshot(
+                SimulationResult(
+                    times=np.concatenate([np.atleast_1d(v) for v in times]),
+                    states=np.concatenate(states),
+                    outputs=np.concatenate(outs),
+                    metadata=dict(metadata, partial=True),
+                    steps=steps,
+                )
+            )
         if status in (3, 4):
             raise RuntimeError(f"simulate: {_STATUS_TEXT[status]}")
         if status != 0:
             break
     cpu, wall = time.process_time() - cpu0, time.perf_counter() - wall0
 
+    if implicit:
+        metadata["settings"]["newton_iterations"] = int(newton[0])
+        metadata["settings"]["jacobian_updates"] = int(newton[1])
     message = ""
     if status != 0:
         hint = ""
@@ -156,33 +194,6 @@ def simulate(
         message = f"diverged at t = {t_stop:.6g} s: {_STATUS_TEXT.get(status, status)}{hint}"
         if status in (1, 2):
             steps = max(steps, math.ceil(t_stop / dt - 1e-9))
-    metadata = {
-        "ropearm_version": __version__,
-        "model": model.description.to_dict(),
-        "topology": model.topology.to_dict(),
-        "settings": {
-            "t_end_s": t_end,
-            "dt_s": dt,
-            "method": method,
-            "decimation": decimation,
-            "energy_limit_factor": energy_limit_factor,
-            "inputs": sched.to_dict(),
-            "initial_state": x0_list(states[0][0]),
-            "variant": model.variant,
-            "formulation": model.formulation,
-            **(
-                {
-                    "newton_rtol": newton_rtol,
-                    "newton_atol": newton_atol,
-                    "newton_iterations": int(newton[0]),
-                    "jacobian_updates": int(newton[1]),
-                }
-                if implicit
-                else {}
-            ),
-        },
-        "library_key": model.built.key,
-    }
     return SimulationResult(
         times=np.concatenate([np.atleast_1d(v) for v in times]),
         states=np.concatenate(states),
