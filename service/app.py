@@ -18,6 +18,7 @@ import json
 import os
 import threading
 import time
+import uuid
 from contextlib import asynccontextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -317,16 +318,14 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             "items": [job_view(j, request) for j in jobs],
         }
 
-    def _job(job_id: str) -> dict:
-        import uuid
-
+    def _job(job_id: str, kind: str = "simulation") -> dict:
         try:
             uuid.UUID(job_id)
         except ValueError:
-            raise HTTPException(404, "no such job") from None
+            raise HTTPException(404, f"no such {kind} job") from None
         job = store.get(job_id)
-        if job is None:
-            raise HTTPException(404, "no such job")
+        if job is None or job["kind"] != kind:
+            raise HTTPException(404, f"no such {kind} job")
         return job
 
     @app.get(

@@ -11,6 +11,7 @@ from __future__ import annotations
 import contextlib
 import multiprocessing as mp
 import os
+import signal
 import threading
 import time
 
@@ -18,6 +19,18 @@ from . import worker
 from .store import JobStore
 
 JOB_NICENESS = 10  # job processes yield the CPU to the API process
+
+
+def _kill_group(proc) -> None:
+    """SIGKILL a job process and its process group (it calls setsid first thing; before
+    that, the group is not its own yet and only the process is killed)."""
+    try:
+        if os.getpgid(proc.pid) == proc.pid:
+            os.killpg(proc.pid, signal.SIGKILL)
+            return
+    except (ProcessLookupError, PermissionError):
+        pass
+    proc.kill()
 
 
 class Executor:
@@ -43,7 +56,7 @@ class Executor:
         self._thread.join(timeout=5)
         with self._lock:
             for job_id, (proc, _) in list(self._procs.items()):
-                proc.kill()
+                _kill_group(proc)
                 proc.join(timeout=5)
                 self.store.set_status(
                     job_id, "failed", only_if=("running",), error="interrupted by shutdown"
@@ -74,7 +87,7 @@ class Executor:
         """Kill a job's process if it still runs, free its slot and record why it ended
         (a job that finished by itself has recorded its own status already)."""
         if proc.is_alive():
-            proc.kill()
+            _kill_group(proc)
         proc.join(timeout=1.0)
         with self._lock:
             self._procs.pop(job_id, None)
@@ -116,7 +129,13 @@ class Executor:
                 proc = self._ctx.Process(
                     target=worker.main,
                     name=f"ropearm-job-{job['id']}",
-                    args=(job["id"], job["spec"], str(self.store.data_dir), self.limits),
+                    args=(
+                        job["id"],
+                        job["kind"],
+                        job["spec"],
+                        str(self.store.data_dir),
+                        self.limits,
+                    ),
                     daemon=True,
                 )
                 proc.start()

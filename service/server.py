@@ -1,7 +1,9 @@
-"""Run the API with uvicorn: ``ropearm serve [--host 127.0.0.1] [--port 8000]``.
+"""Run the API with uvicorn, and the browser viewer of its jobs beside it:
+``ropearm serve [--host 127.0.0.1] [--port 8000] [--viewer-port 8080 | --no-viewer]``.
 
 Binds to 127.0.0.1 unless told otherwise, and refuses a non-loopback address without a
-bearer token (``ROPEARM_API_TOKEN``).
+bearer token (``ROPEARM_API_TOKEN``). The viewer has no authentication of its own, so it
+stays on 127.0.0.1 whatever address the API binds.
 """
 
 from __future__ import annotations
@@ -9,6 +11,7 @@ from __future__ import annotations
 import argparse
 import ipaddress
 import os
+import signal
 import sys
 
 
@@ -21,11 +24,17 @@ def is_loopback(host: str) -> bool:
         return False
 
 
+def _exit_cleanly(signum: int, frame: object) -> None:
+    raise SystemExit(0)
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="ropearm serve", description=__doc__)
     ap.add_argument("--host", default="127.0.0.1")
     ap.add_argument("--port", type=int, default=8000)
     ap.add_argument("--data-dir", help="jobs and results (default $ROPEARM_DATA_DIR)")
+    ap.add_argument("--viewer-port", type=int, default=8080, help="browser viewer (8080)")
+    ap.add_argument("--no-viewer", action="store_true", help="the API only")
     args = ap.parse_args(argv)
     if not is_loopback(args.host) and not os.environ.get("ROPEARM_API_TOKEN"):
         print(
@@ -39,7 +48,30 @@ def main(argv: list[str] | None = None) -> int:
 
     from .app import create_app
 
-    uvicorn.run(create_app(), host=args.host, port=args.port, log_level="warning")
+    # uvicorn shuts down gracefully on SIGINT / SIGTERM, restores the handlers it found and
+    # raises the signal again; with these handlers that ends in a clean exit (status 0) that
+    # still runs the viewer's shutdown below
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, _exit_cleanly)
+    app = create_app()
+    viewer = None
+    if not args.no_viewer:
+        from ropearm.web import StoreJobSource, start_viewer
+
+        try:
+            viewer = start_viewer(
+                StoreJobSource(app.state.store), host="127.0.0.1", port=args.viewer_port
+            )
+        except ValueError as exc:  # names host or port
+            print(f"ropearm serve: error: --viewer-{exc}", file=sys.stderr)
+            return 2
+        print(f"ropearm serve: viewer at {viewer.url}", flush=True)
+    print(f"ropearm serve: API at http://{args.host}:{args.port} (docs at /docs)", flush=True)
+    try:
+        uvicorn.run(app, host=args.host, port=args.port, log_level="warning", access_log=False)
+    finally:
+        if viewer is not None:
+            viewer.stop()
     return 0
 
 

@@ -92,8 +92,13 @@ class JobStore:
             row = db.execute("SELECT * FROM jobs WHERE id = ?", (job_id,)).fetchone()
         return self._row(row) if row else None
 
-    def list(self, status: str | None, offset: int, limit: int) -> tuple[list[dict], int]:
-        where, args = ("WHERE status = ?", [status]) if status else ("", [])
+    def list(
+        self, status: str | None, offset: int, limit: int, kind: str = "simulation"
+    ) -> tuple[list[dict], int]:
+        """Jobs of ``kind``, newest first, optionally of one status; and how many match."""
+        where, args = "WHERE kind = ?", [kind]
+        if status:
+            where, args = where + " AND status = ?", [*args, status]
         with self._connect() as db:
             total = db.execute(f"SELECT COUNT(*) FROM jobs {where}", args).fetchone()[0]
             rows = db.execute(

@@ -29,8 +29,9 @@ def free_port() -> int:
 
 
 @contextmanager
-def server(data_dir, token=None, workers=2, extra_env=None):
+def server(data_dir, token=None, workers=2, extra_env=None, viewer_port=None):
     port = free_port()
+    viewer = ["--viewer-port", str(viewer_port)] if viewer_port else ["--no-viewer"]
     env = dict(
         os.environ,
         ROPEARM_DATA_DIR=str(data_dir),
@@ -41,7 +42,7 @@ def server(data_dir, token=None, workers=2, extra_env=None):
     if token:
         env["ROPEARM_API_TOKEN"] = token
     proc = subprocess.Popen(
-        [sys.executable, "-m", "ropearm.service", "--port", str(port)],
+        [sys.executable, "-m", "ropearm.service", "--port", str(port), *viewer],
         env=env,
         start_new_session=True,
         stderr=subprocess.PIPE,
@@ -199,6 +200,20 @@ def test_a_running_job_writes_its_samples_so_far(tmp_path):
             time.sleep(0.05)
         client.delete(f"/v1/simulations/{jid}")
         assert sizes == sorted(sizes)
+
+
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])
+def test_serve_runs_the_viewer_beside_the_api_and_stops_cleanly(tmp_path, sig):
+    """`ropearm serve`: the viewer's page on its own loopback port (tests/test_web.py
+    drives it in a browser); SIGTERM or SIGINT ends both, exit status 0, no traceback."""
+    viewer_port = free_port()
+    with server(tmp_path, workers=1, viewer_port=viewer_port) as (client, proc):
+        assert client.get("/v1/presets").status_code == 200
+        page = httpx.get(f"http://127.0.0.1:{viewer_port}/", timeout=10.0)
+        assert page.status_code == 200 and "<html" in page.text.lower()
+        os.killpg(proc.pid, sig)
+        assert proc.wait(timeout=20) == 0
+        assert "Traceback" not in proc.stderr.read().decode()
 
 
 def test_restart_after_sigkill_keeps_results(tmp_path):

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import importlib
 import json
 import sys
 from pathlib import Path
@@ -230,6 +231,13 @@ def cmd_report(args: argparse.Namespace) -> int:
     return 0
 
 
+# subcommands with a parser of their own: name -> (module with main(argv), help)
+DELEGATED = {
+    "serve": ("ropearm.service.server", "run the HTTP API and the browser viewer"),
+    "view": ("ropearm.web", "browser viewer of a saved run: 3D playback, modes, plots"),
+}
+
+
 def parser() -> argparse.ArgumentParser:
     from .. import __version__
 
@@ -320,7 +328,8 @@ def parser() -> argparse.ArgumentParser:
     s.add_argument("-o", "--out", required=True, metavar="OUT.fmu")
     s.set_defaults(func=cmd_fmu)
 
-    sub.add_parser("serve", help="run the HTTP API (see `ropearm serve --help`)")
+    for name, (_, text) in DELEGATED.items():
+        sub.add_parser(name, help=f"{text} (see `ropearm {name} --help`)", add_help=False)
 
     s = sub.add_parser("report", help="regenerate the reproduction report and its figures")
     s.add_argument("--out", default="docs/reproduction.md", help="docs/reproduction.md")
@@ -340,10 +349,9 @@ def parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
-    if argv[:1] == ["serve"]:
-        from ropearm.service.server import main as serve
-
-        return serve(argv[1:])
+    if argv[:1] and argv[0] in DELEGATED:
+        module = importlib.import_module(DELEGATED[argv[0]][0])
+        return int(module.main(argv[1:]) or 0)
     args = parser().parse_args(argv)
     try:
         return int(args.func(args) or 0)

@@ -1,0 +1,160 @@
+"""Headless Chromium (Debian's, never a downloaded one) driven by Playwright, and image checks
+on its screenshots, for the viewer tests."""
+
+from __future__ import annotations
+
+import io
+import socket
+import time
+import urllib.request
+from collections.abc import Callable
+from urllib.parse import urlparse
+
+import numpy as np
+
+CHROMIUM = "/usr/bin/chromium"
+CHROMIUM_ARGS = [
+    "--headless=new",
+    "--no-sandbox",
+    "--enable-unsafe-swiftshader",
+    "--use-angle=swiftshader",
+    "--disable-gpu-sandbox",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--no-first-run",
+]
+VIEWPORT = {"width": 1280, "height": 800}
+
+
+def free_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def launch(playwright):
+    """Debian's chromium, headless, WebGL in software (SwiftShader)."""
+    return playwright.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
+
+
+class OfflineGuard:
+    """A Playwright route that aborts every request leaving the machine and records it.
+
+    Allowed: loopback http/ws, ``file:``, ``data:`` and ``blob:`` URLs."""
+
+    def __init__(self) -> None:
+        self.blocked: list[str] = []
+        self.seen: list[str] = []
+
+    @staticmethod
+    def is_local(url: str) -> bool:
+        u = urlparse(url)
+        if u.scheme in ("file", "data", "blob", "about"):
+            return True
+        return u.hostname in ("127.0.0.1", "localhost", "::1")
+
+    def install(self, context) -> OfflineGuard:
+        def handle(route) -> None:
+            url = route.request.url
+            self.seen.append(url)
+            if self.is_local(url):
+                route.continue_()
+            else:
+                self.blocked.append(url)
+                route.abort()
+
+        context.route("**/*", handle)
+        return self
+
+    def watch(self, page) -> None:
+        """Record the page's websocket connections too (routes do not see them)."""
+        page.on("websocket", lambda ws: self.seen.append(ws.url))
+
+    def assert_offline(self) -> None:
+        assert self.seen, "the offline guard saw no request at all (not installed?)"
+        assert not self.blocked, f"the page tried to reach the network: {self.blocked}"
+        foreign = [u for u in self.seen if not self.is_local(u)]
+        assert not foreign, f"non-loopback connections: {foreign}"
+
+
+def _truthy(value: object) -> bool:
+    if isinstance(value, np.ndarray):  # an image: success once one is returned
+        return True
+    return bool(value)
+
+
+def wait_for(predicate: Callable[[], object], timeout: float, what: str, poll: float = 0.05):
+    """Poll ``predicate`` until it returns a truthy value (returned) or fail after
+    ``timeout`` seconds, naming ``what``."""
+    deadline = time.monotonic() + timeout
+    last_exc: Exception | None = None
+    while time.monotonic() < deadline:
+        try:
+            value = predicate()
+            if _truthy(value):
+                return value
+        except Exception as exc:  # page still loading
+            last_exc = exc
+        time.sleep(poll)
+    raise AssertionError(f"timed out after {timeout:g} s waiting for {what} ({last_exc})")
+
+
+def wait_http(url: str, timeout: float = 60.0) -> None:
+    def ok() -> bool:
+        with urllib.request.urlopen(url, timeout=2) as r:
+            return r.status == 200
+
+    wait_for(ok, timeout, f"HTTP 200 from {url}", poll=0.2)
+
+
+SCENE_HAS = """(names) => {
+  const st = window.__viserSceneTree;
+  if (!st) return false;
+  const keys = Object.keys(st.getState());
+  return names.every((n) => keys.some((k) => k === n || k.endsWith(n)));
+}"""
+RENDER_FRAMES = """() => (window.__viserTestpoints && window.__viserTestpoints.rendererInfo)
+  ? window.__viserTestpoints.rendererInfo.render.frame : 0"""
+
+
+def wait_rendered(page, names: list[str], timeout: float = 60.0, frames: int = 3) -> None:
+    """Wait until the scene tree holds ``names`` and WebGL drew ``frames`` more frames."""
+    page.wait_for_function(SCENE_HAS, arg=names, timeout=timeout * 1e3)
+    start = page.evaluate(RENDER_FRAMES)
+    page.wait_for_function(f"() => ({RENDER_FRAMES})() >= {start + frames}", timeout=timeout * 1e3)
+
+
+def screenshot(page, path=None) -> np.ndarray:
+    """The page as an RGB array (H, W, 3) uint8 (also saved to ``path``)."""
+    from PIL import Image
+
+    png = page.screenshot(path=str(path) if path else None)
+    return np.asarray(Image.open(io.BytesIO(png)).convert("RGB"))
+
+
+def region(img: np.ndarray, box: tuple[float, float, float, float]) -> np.ndarray:
+    """Crop by fractions (x0, y0, x1, y1) of the width and height."""
+    h, w = img.shape[:2]
+    x0, y0, x1, y1 = box
+    return img[int(y0 * h) : int(y1 * h), int(x0 * w) : int(x1 * w)]
+
+
+def coloured_fraction(img: np.ndarray, chroma: int = 45) -> float:
+    """Fraction of pixels with colour (max - min channel >= ``chroma``): the arm's links,
+    joints and ropes; the white background, the grey grid and platform do not count."""
+    c = img.astype(int)
+    return float(np.mean(c.max(axis=2) - c.min(axis=2) >= chroma))
+
+
+def changed_fraction(a: np.ndarray, b: np.ndarray, threshold: int = 30) -> float:
+    """Fraction of pixels whose largest channel difference exceeds ``threshold``."""
+    return float(np.mean(np.abs(a.astype(int) - b.astype(int)).max(axis=2) > threshold))
+
+
+def set_slider(page, label: str, value: float) -> None:
+    """Type ``value`` into the number box of the Viser slider labelled ``label``."""
+    row = page.locator("label", has_text=label).locator("xpath=ancestor::div[.//input][1]")
+    box = row.locator("input[type=text]")
+    box.fill(f"{value:g}")
+    box.press("Enter")

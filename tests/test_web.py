@@ -1,0 +1,600 @@
+"""The browser viewer (issue 7): kinematics, precomputed frames, exports, and a real browser.
+
+The browser tests drive Debian's ``chromium`` (never a downloaded browser) through
+Playwright, headless with WebGL in software (SwiftShader). They wait on real conditions
+(the time readout changing, the scene tree holding the arm, WebGL frames drawn, coloured
+pixels on screen) with deadlines, and check screenshots with numpy.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import signal
+import socket
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from helpers_browser import (
+    VIEWPORT,
+    OfflineGuard,
+    changed_fraction,
+    coloured_fraction,
+    free_port,
+    launch,
+    region,
+    screenshot,
+    set_slider,
+    wait_for,
+    wait_http,
+    wait_rendered,
+)
+from helpers_kinematics import rope_points as reference_rope_points
+from ropearm.web import kinematics as kin
+from ropearm.web.playback import PlaybackClock
+from ropearm.web.run import LoadedRun, colormap
+from ropearm.web.sources import CallableJobSource, StoreJobSource
+
+import ropearm
+
+ARM_REGION = (0.25, 0.15, 0.62, 0.95)  # fractions of the viewport: the arm, left of the GUI
+ARTIFACTS = (
+    Path(os.environ.get("ROPEARM_WEB_ARTIFACTS", ""))
+    if os.environ.get("ROPEARM_WEB_ARTIFACTS")
+    else None
+)
+
+
+# ---------------------------------------------------------------------- fixtures
+@pytest.fixture(scope="module")
+def small_result(small_model) -> ropearm.SimulationResult:
+    """Numerical Example 1 on the small preset, 1 s, 101 samples."""
+    return ropearm.simulate(small_model, t_end=1.0, dt=3e-4, decimation=33)
+
+
+@pytest.fixture(scope="module")
+def run_file(small_result, tmp_path_factory) -> Path:
+    return small_result.save(tmp_path_factory.mktemp("web") / "small_run.npz")
+
+
+@pytest.fixture(scope="module")
+def loaded(small_result) -> LoadedRun:
+    return LoadedRun.from_result(small_result, "small_run.npz")
+
+
+@pytest.fixture(scope="module")
+def browser():
+    from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as p:
+        b = launch(p)
+        yield b
+        b.close()
+
+
+@pytest.fixture
+def artifacts(tmp_path) -> Path:
+    d = ARTIFACTS or tmp_path
+    d.mkdir(parents=True, exist_ok=True)
+    return d
+
+
+# ---------------------------------------------------------------------- kinematics and runs
+def test_forward_kinematics_matches_the_compiled_outputs(small_model, small_result):
+    geom = kin.ArmGeometry.from_description(small_model.description)
+    q = small_result.states[:, : small_model.topology.nq]
+    pos, rot = kin.forward_kinematics(geom, q)
+    n = len(small_result.times)
+    np.testing.assert_allclose(pos, small_result.output("body_position"), atol=1e-12)
+    np.testing.assert_allclose(
+        rot, small_result.output("body_rotation").reshape(n, -1, 3, 3), atol=1e-12
+    )
+    np.testing.assert_allclose(
+        kin.tip_positions(geom, pos, rot), small_result.output("tip_position"), atol=1e-12
+    )
+    pts = kin.rope_points(geom, pos, rot)
+    for r in range(geom.n_ropes):
+        ref = reference_rope_points(small_model.description, small_result.states[-1], r)
+        np.testing.assert_allclose(
+            pts[-1, geom.rope_start[r] : geom.rope_start[r + 1]], ref, atol=1e-12
+        )
+    quat = kin.matrix_to_quat_batch(rot)
+    np.testing.assert_allclose(kin.quat_to_matrix_batch(quat), rot, atol=1e-12)
+    rng = np.random.default_rng(1)
+    rots = kin.quat_to_matrix_batch(rng.normal(size=(500, 4)))
+    rv = rng.normal(size=(200, 3))
+    np.testing.assert_allclose(
+        kin.quat_to_matrix_batch(kin.matrix_to_quat_batch(rots)), rots, atol=1e-12
+    )
+    r = kin.rotvec_to_matrix_batch(rv)
+    np.testing.assert_allclose(
+        r @ np.swapaxes(r, 1, 2), np.broadcast_to(np.eye(3), r.shape), atol=1e-12
+    )
+
+
+def test_loaded_run_precomputes_every_frame(loaded, small_result):
+    geom = loaded.geometry
+    f, s = loaded.n_frames, len(geom.segments)
+    assert f == len(small_result.times)
+    assert loaded.body_wxyz.shape == (f, geom.n_bodies, 4)
+    assert loaded.segments.shape == (f, s, 2, 3) and loaded.segments.dtype == np.float32
+    assert loaded.segment_rgb.shape == (f, s, 2, 3) and loaded.segment_rgb.dtype == np.uint8
+    tension = small_result.output("tension")
+    np.testing.assert_allclose(loaded.motor_tension, tension[:, geom.first_division])
+    # division j of a rope joins its contact points j-1 and j
+    seg = loaded.segments[-1]
+    np.testing.assert_allclose(
+        seg[1:, 0][geom.segments[1:, 0] == geom.segments[:-1, 1]],
+        seg[:-1, 1][geom.segments[1:, 0] == geom.segments[:-1, 1]],
+    )
+    lo, hi = loaded.tension_range
+    assert lo <= tension.min() + 1e-9 and hi >= tension.max() - 1e-9
+    np.testing.assert_array_equal(colormap(np.array([0.0]), lo, hi)[0], (170, 170, 170))
+    assert set(loaded.conservation) == {"energy", "linear momentum", "angular momentum"}
+    assert max(v.max() for v in loaded.conservation.values()) < 1e-6
+    assert loaded.frame_at(0.5) == int(np.searchsorted(loaded.times, 0.5, side="right")) - 1
+    strided = LoadedRun.from_result(small_result, "x", max_frames=30)
+    assert strided.n_frames <= 31 and strided.times[-1] == small_result.times[-1]
+
+
+def test_mode_shapes_and_their_frames(loaded):
+    from ropearm.web.modes import compute_modes, mode_frames, rest_configuration
+
+    modes = compute_modes(loaded.description)
+    elastic = [m for m in modes if m.variant == "elastic"]
+    rigid = [m for m in modes if m.variant == "rigid-connecting"]
+    assert len(elastic) == 6 + 2 * loaded.geometry.n_links
+    assert len(rigid) == 6 + 2 * len(loaded.geometry.group_sizes)
+    assert sum(m.rigid_body for m in elastic) == 6
+    for m in modes:
+        if not m.rigid_body:
+            assert m.frequency_hz > 0 and abs(m.participation.sum() - 1.0) < 1e-12
+    # rigid-connecting: every joint of a group moves alike
+    m = next(m for m in rigid if not m.rigid_body)
+    joints = m.shape[6:].reshape(-1, 2)
+    for g, links in enumerate(
+        np.split(np.arange(len(joints)), np.cumsum(loaded.geometry.group_sizes)[:-1])
+    ):
+        np.testing.assert_allclose(joints[links], joints[links[0]][None].repeat(len(links), 0))
+        del g
+    frames = mode_frames(loaded.geometry, elastic[6], np.radians(3.0), n_frames=8)
+    assert frames.body_pos.shape == (8, loaded.geometry.n_bodies, 3)
+    rest = kin.forward_kinematics(loaded.geometry, rest_configuration(loaded.geometry.n_links))
+    np.testing.assert_allclose(frames.body_pos[0], rest[0][0], atol=1e-6)  # sin(0) = 0
+    assert np.max(np.abs(frames.body_pos[2] - rest[0][0])) > 1e-3
+
+
+def test_playback_clock_loops_steps_and_measures_the_rate():
+    c = PlaybackClock(np.linspace(0.0, 1.0, 11))
+    c.play()
+    assert c.advance(0.25, now=0.0) and c.frame == 2
+    c.speed = 2.0
+    c.advance(0.25, now=0.25)
+    assert c.frame == 7 and abs(c.real_time_rate() - 2.0) < 1e-9
+    c.advance(0.25, now=0.5)  # 1.25 s: wraps to 0.25 s
+    assert c.playing and c.frame == 2
+    c.loop = False
+    c.advance(1.0, now=1.5)
+    assert not c.playing and c.frame == 10
+    c.step(-3)
+    assert c.frame == 7 and not c.playing
+    c.step(+10)
+    assert c.frame == 10
+    c.play()
+    assert c.frame == 0 and c.playing  # play after the end starts over
+
+
+def test_store_job_source_reads_finished_and_partial_results(run_file, tmp_path):
+    import shutil
+
+    results = tmp_path / "results"
+    results.mkdir()
+
+    class Store:  # the two methods of service.store.JobStore the source uses
+        def list(self, status, offset, limit):
+            rows = [
+                {
+                    "id": "a",
+                    "kind": "simulation",
+                    "status": "succeeded",
+                    "progress": 1.0,
+                    "sim_time": 1.0,
+                    "t_end": 1.0,
+                    "spec": {"preset": "small"},
+                },
+                {
+                    "id": "b",
+                    "kind": "simulation",
+                    "status": "running",
+                    "progress": 0.5,
+                    "sim_time": 0.5,
+                    "t_end": 1.0,
+                    "spec": {"preset": "small"},
+                },
+                {"id": "c", "kind": "modal", "status": "succeeded", "spec": {}},
+            ]
+            return rows, len(rows)
+
+        def result_path(self, job_id):
+            return results / f"{job_id}.npz"
+
+    src = StoreJobSource(Store())
+    assert [j["id"] for j in src.list_jobs()] == ["a", "b"]
+    assert src.load("a") is None and src.load("b") is None
+    shutil.copy(run_file, results / "a.npz")
+    shutil.copy(run_file, results / "b.partial.npz")
+    assert src.load("a").times.size == src.load("b").times.size > 0
+    assert src.load("a") is src.load("a")  # cached while the file is unchanged
+
+
+# ---------------------------------------------------------------------- command line
+def _view(argv, capsys):
+    from ropearm.web import main
+
+    code = main([str(a) for a in argv])
+    out = capsys.readouterr()
+    return code, out.out, out.err
+
+
+def test_cli_rejects_bad_arguments_by_name(run_file, tmp_path, capsys):
+    code, _, err = _view([tmp_path / "missing.npz"], capsys)
+    assert code == 2 and "RESULT" in err and "no such file" in err
+    text = tmp_path / "notes.npz"
+    text.write_text("not a result")
+    code, _, err = _view([text], capsys)
+    assert code == 2 and "RESULT" in err and "not a ropearm result" in err
+    other = tmp_path / "other.npz"
+    np.savez(other, a=np.zeros(3))
+    code, _, err = _view([other], capsys)
+    assert code == 2 and "RESULT" in err and "missing" in err
+    code, _, err = _view([run_file, "--export-png", tmp_path / "x.jpg"], capsys)
+    assert code == 2 and "--export-png" in err
+    code, _, err = _view([run_file, "--export-gif", tmp_path / "nodir" / "x.gif"], capsys)
+    assert code == 2 and "--export-gif" in err
+    code, _, err = _view([run_file, "--port", "70000"], capsys)
+    assert code == 2 and "--port" in err
+    code, _, err = _view([run_file, "--size", "big", "--export-png", tmp_path / "a.png"], capsys)
+    assert code == 2 and "--size" in err
+    code, _, err = _view([run_file, "--host", "name.invalid"], capsys)
+    assert code == 2 and "--host" in err
+    with socket.socket() as busy:
+        busy.bind(("127.0.0.1", 0))
+        busy.listen()
+        code, _, err = _view([run_file, "--port", busy.getsockname()[1]], capsys)
+    assert code == 2 and "--port" in err and "in use" in err
+
+
+def test_cli_exports_png_gif_and_html(run_file, tmp_path, capsys):
+    from PIL import Image
+
+    png, gif, page = tmp_path / "frame.png", tmp_path / "play.gif", tmp_path / "play.html"
+    code, out, err = _view(
+        [
+            run_file,
+            "--export-png",
+            png,
+            "--export-gif",
+            gif,
+            "--export-html",
+            page,
+            "--time",
+            "0.5",
+            "--size",
+            "640x480",
+            "--fps",
+            "8",
+        ],
+        capsys,
+    )
+    assert code == 0, err
+    assert str(png) in out and str(gif) in out and str(page) in out
+    img = np.asarray(Image.open(png).convert("RGB"))
+    assert img.shape == (480, 640, 3)
+    scene = region(img, (0.1, 0.1, 0.75, 0.9))  # left of the colour bar
+    assert np.mean(scene.min(axis=2) < 230) > 0.05  # platform, axes
+    assert coloured_fraction(scene) * scene.shape[0] * scene.shape[1] > 60  # links, ropes, tip
+    with Image.open(gif) as g:
+        assert g.n_frames >= 5
+        g.seek(0)
+        first = np.asarray(g.convert("RGB"))
+        g.seek(g.n_frames - 1)
+        last = np.asarray(g.convert("RGB"))
+    assert changed_fraction(first, last) > 1e-3
+    text = page.read_text()
+    assert "__VISER_EMBED_DATA__" in text and len(text) > 100_000
+    assert not re.search(r"<script[^>]+src=[\"']https?://", text)  # no external scripts
+
+
+# ---------------------------------------------------------------------- in a browser
+def _readout_time(page) -> float:
+    text = page.get_by_text(re.compile(r"t = [0-9.]+ s")).first.inner_text()
+    return float(re.search(r"t = ([0-9.]+) s", text).group(1))
+
+
+def _open_viewer(browser, url: str, guard: OfflineGuard):
+    ctx = browser.new_context(viewport=VIEWPORT)
+    guard.install(ctx)
+    page = ctx.new_page()
+    guard.watch(page)
+    page.goto(url)
+    page.get_by_role("button", name="Play").wait_for(timeout=60_000)
+    wait_rendered(page, ["/arm/links", "/arm/ropes", "/arm/platform"])
+    return ctx, page
+
+
+def _wait_arm_drawn(page, timeout: float = 30.0) -> np.ndarray:
+    """A screenshot once the arm's colours are on the canvas (rendered, not just loaded)."""
+    return wait_for(
+        lambda: (lambda im: im if coloured_fraction(region(im, ARM_REGION)) > 0.004 else None)(
+            screenshot(page)
+        ),
+        timeout,
+        "the arm to be drawn",
+        poll=0.2,
+    )
+
+
+def test_viewer_plays_switches_views_and_selects_a_mode(browser, run_file, artifacts):
+    from ropearm.web import start_viewer
+
+    guard = OfflineGuard()
+    with start_viewer(run_file, port=free_port()) as viewer:
+        assert viewer.host == "127.0.0.1"
+        ctx, page = _open_viewer(browser, viewer.url, guard)
+        try:
+            first = _wait_arm_drawn(page)
+            screenshot(page, artifacts / "viewer_t0.png")
+            assert _readout_time(page) == 0.0
+            page.get_by_role("button", name="Play").click()
+            t1 = wait_for(
+                lambda: (lambda t: t if t > 0.0 else None)(_readout_time(page)),
+                15,
+                "the time readout to advance",
+            )
+            wait_for(lambda: _readout_time(page) > t1 + 0.2, 15, "the time to keep advancing")
+            wait_for(
+                lambda: page.get_by_text(re.compile(r"real-time rate [0-9.]+x")).count(),
+                10,
+                "a real-time rate readout",
+            )
+            page.get_by_role("button", name="Pause").click()
+            later = wait_for(
+                lambda: (
+                    lambda im: (
+                        im
+                        if changed_fraction(region(im, ARM_REGION), region(first, ARM_REGION))
+                        > 2e-3
+                        else None
+                    )
+                )(screenshot(page)),
+                15,
+                "the picture to change with the playback time",
+            )
+            screenshot(page, artifacts / "viewer_playing.png")
+            assert coloured_fraction(region(later, ARM_REGION)) > 0.004
+            t_paused = _readout_time(page)
+            page.get_by_role("button", name="+1 frame").click()
+            wait_for(lambda: _readout_time(page) > t_paused, 10, "a step forwards")
+
+            page.get_by_role("tab", name="Plots").click()
+            page.get_by_text("Rope tension at the motor").wait_for(timeout=15_000)
+            page.get_by_text("Tension along the rope (capstan profile)").wait_for()
+            wait_for(
+                lambda: (
+                    page.locator(".uplot canvas").evaluate_all(
+                        "els => els.filter((e) => e.width > 100 && e.height > 50).length"
+                    )
+                    >= 4
+                ),
+                15,
+                "four charts laid out",
+            )
+            screenshot(page, artifacts / "viewer_plots.png")
+
+            page.get_by_role("tab", name="Modes").click()
+            page.get_by_text(re.compile(r"\d+ elastic and \d+ rigid-connecting modes")).wait_for(
+                timeout=60_000
+            )
+            page.get_by_label("Mode", exact=True).click()
+            page.get_by_role("option", name=re.compile(r"^elastic #7: ")).click()
+            page.get_by_text(re.compile(r"elastic mode 7")).wait_for(timeout=15_000)
+            assert page.get_by_text(re.compile(r"group 0")).count() >= 1
+            shot_a = _wait_arm_drawn(page)
+            wait_for(
+                lambda: (
+                    changed_fraction(
+                        region(screenshot(page), ARM_REGION), region(shot_a, ARM_REGION)
+                    )
+                    > 5e-4
+                ),
+                15,
+                "the mode to animate",
+            )
+            screenshot(page, artifacts / "viewer_mode.png")
+        finally:
+            ctx.close()
+    guard.assert_offline()
+
+
+def test_gui_exports_download_html_png_and_gif(browser, run_file, tmp_path):
+    from PIL import Image
+    from ropearm.web import start_viewer
+
+    guard = OfflineGuard()
+    with start_viewer(run_file, port=free_port()) as viewer:
+        ctx, page = _open_viewer(browser, viewer.url, guard)
+        try:
+            _wait_arm_drawn(page)
+            page.get_by_role("tab", name="Export").click()
+            set_slider(page, "GIF frames", 5)  # a browser render takes ~0.7 s in software
+            wait_for(
+                lambda: (
+                    viewer.viewer.sessions
+                    and all(s.gif_frames.value == 5 for s in viewer.viewer.sessions.values())
+                ),
+                10,
+                "the GIF frames slider",
+            )
+            files = {}
+            for button in (
+                "Download PNG of this view",
+                "Download HTML playback",
+                "Download GIF of the playback",
+            ):
+                with page.expect_download(timeout=90_000) as info:
+                    page.get_by_role("button", name=button).click()
+                d = info.value
+                files[Path(d.suggested_filename).suffix] = path = tmp_path / d.suggested_filename
+                d.save_as(path)
+        finally:
+            ctx.close()
+    guard.assert_offline()
+    img = np.asarray(Image.open(files[".png"]).convert("RGB"))
+    assert img.shape[0] >= 64 and coloured_fraction(img) > 0.002  # rendered by the browser
+    assert "__VISER_EMBED_DATA__" in files[".html"].read_text()
+    with Image.open(files[".gif"]) as g:
+        assert g.n_frames == 5
+
+
+def test_two_tabs_play_independently(browser, run_file):
+    from ropearm.web import start_viewer
+
+    guard = OfflineGuard()
+    with start_viewer(run_file, port=free_port()) as viewer:
+        ctx_a, a = _open_viewer(browser, viewer.url, guard)
+        ctx_b, b = _open_viewer(browser, viewer.url, guard)
+        try:
+            wait_for(lambda: len(viewer.viewer.sessions) == 2, 15, "two sessions")
+            a.get_by_role("button", name="Play").click()
+            wait_for(lambda: _readout_time(a) > 0.1, 15, "tab A to play")
+            assert _readout_time(b) == 0.0  # B has its own timeline
+            b.get_by_role("button", name="Play").click()
+            ta = _readout_time(a)
+            wait_for(lambda: _readout_time(b) > 0.1, 15, "tab B to play")
+            wait_for(lambda: _readout_time(a) != ta, 15, "tab A to keep playing")
+        finally:
+            ctx_a.close()
+            ctx_b.close()
+    guard.assert_offline()
+
+
+def test_job_list_shows_a_running_job_as_it_grows(browser, small_result):
+    """`ropearm serve` mode: a job source whose running job's partial result grows."""
+    from ropearm.web import start_viewer
+
+    n = len(small_result.times)
+    state = {"samples": n // 2, "status": "running"}
+
+    def part() -> ropearm.SimulationResult:
+        k = state["samples"]
+        return ropearm.SimulationResult(
+            small_result.times[:k],
+            small_result.states[:k],
+            small_result.outputs[:k],
+            small_result.metadata,
+        )
+
+    cache = {}
+
+    def load(job_id):
+        key = state["samples"]
+        if key not in cache:
+            cache[key] = part()
+        return cache[key]
+
+    def jobs():
+        return [
+            {
+                "id": "job-1234567890",
+                "status": state["status"],
+                "progress": state["samples"] / n,
+                "label": "small",
+            }
+        ]
+
+    guard = OfflineGuard()
+    with start_viewer(CallableJobSource(jobs, load), port=free_port()) as viewer:
+        ctx, page = _open_viewer(browser, viewer.url, guard)
+        try:
+            page.get_by_text(re.compile(r"running, \d+ frames")).wait_for(timeout=15_000)
+            assert page.get_by_text(f"{n // 2} frames").count() >= 1
+            state["samples"], state["status"] = n, "succeeded"
+            page.get_by_text(re.compile(rf"succeeded, {n} frames")).wait_for(timeout=20_000)
+        finally:
+            ctx.close()
+    guard.assert_offline()
+
+
+def test_html_export_plays_offline(browser, loaded, tmp_path, artifacts):
+    from ropearm.web.export import export_html
+
+    path = tmp_path / "playback.html"
+    export_html(loaded, path)
+    guard = OfflineGuard()
+    ctx = browser.new_context(viewport=VIEWPORT)
+    guard.install(ctx)
+    page = ctx.new_page()
+    guard.watch(page)
+    try:
+        page.goto(path.resolve().as_uri())
+        wait_rendered(page, ["/arm/links", "/arm/ropes"])
+        first = _wait_arm_drawn(page)
+        screenshot(page, artifacts / "export_a.png")
+        times = page.locator("input")
+
+        def playback_time() -> float | None:
+            for v in times.evaluate_all("els => els.map(e => e.value)"):
+                if re.fullmatch(r"\d+\.\d", v):
+                    return float(v)
+            return None
+
+        t0 = wait_for(playback_time, 15, "the playback time readout")
+        wait_for(lambda: playback_time() not in (None, t0), 15, "the playback to advance")
+        wait_for(
+            lambda: (
+                changed_fraction(region(screenshot(page), ARM_REGION), region(first, ARM_REGION))
+                > 2e-3
+            ),
+            15,
+            "the picture to change during the playback",
+        )
+        screenshot(page, artifacts / "export_b.png")
+        assert not [w for w in guard.seen if w.startswith("ws")]  # no server behind it
+    finally:
+        ctx.close()
+    guard.assert_offline()
+
+
+# ---------------------------------------------------------------------- signals
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT], ids=["SIGTERM", "SIGINT"])
+def test_server_stops_cleanly_on_signals(run_file, sig):
+    port = free_port()
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "ropearm.web", str(run_file), "--port", str(port)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        wait_http(f"http://127.0.0.1:{port}/", timeout=60)
+        proc.send_signal(sig)
+        out, err = proc.communicate(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+    assert proc.returncode == 0, err
+    assert "Traceback" not in err and "Traceback" not in out, err
+    assert "stopped" in out
+
+
+def test_start_viewer_rejects_a_bad_source():
+    from ropearm.web import start_viewer
+
+    with pytest.raises(TypeError, match="source"):
+        start_viewer(42)
+    with pytest.raises(ValueError, match="no such file"):
+        start_viewer("/nonexistent/run.npz")

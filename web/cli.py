@@ -1,0 +1,183 @@
+"""``ropearm view RESULT.npz``: serve the viewer for a saved run, or export it.
+
+Exit status: 0 on success and after SIGTERM / SIGINT (the server stops cleanly), 2 for a
+bad argument (the message names it), 1 if an export fails.
+"""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import sys
+import threading
+from pathlib import Path
+
+EPILOG = """\
+With --export-html / --export-png / --export-gif the files are written and the command
+exits (add --serve to serve afterwards). The HTML file is a standalone playback (no
+network needed); PNG and GIF are rendered with matplotlib, without a browser.
+"""
+
+
+def parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(
+        prog="ropearm view",
+        description="Browser viewer of a saved run: 3D playback, mode shapes, plots.",
+        epilog=EPILOG,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    ap.add_argument("result", metavar="RESULT.npz", help="a result saved by `simulate --out`")
+    ap.add_argument("--host", default="127.0.0.1", help="address to bind (default 127.0.0.1)")
+    ap.add_argument("--port", type=int, default=8080, help="port (default 8080; 0: any free)")
+    ap.add_argument("--export-html", metavar="FILE.html", help="write a standalone playback")
+    ap.add_argument("--export-png", metavar="FILE.png", help="write a PNG of one frame")
+    ap.add_argument("--export-gif", metavar="FILE.gif", help="write an animated GIF")
+    ap.add_argument("--time", type=float, help="simulated time (s) of the PNG (default: end)")
+    ap.add_argument("--fps", type=float, help="frames per second (HTML 30, GIF 15)")
+    ap.add_argument("--speed", type=float, default=1.0, help="playback speed (x real time)")
+    ap.add_argument("--size", default="960x720", help="PNG / GIF size WIDTHxHEIGHT (pixels)")
+    ap.add_argument("--serve", action="store_true", help="serve after exporting")
+    return ap
+
+
+class ArgumentError(ValueError):
+    pass
+
+
+def _check_out(path: str | None, what: str, suffix: str) -> Path | None:
+    if path is None:
+        return None
+    p = Path(path)
+    if p.suffix.lower() != suffix:
+        raise ArgumentError(f"{what}: must end in {suffix}, got {path!r}")
+    parent = p.parent if str(p.parent) else Path(".")
+    if not parent.is_dir():
+        raise ArgumentError(f"{what}: directory {str(parent)!r} does not exist")
+    if p.is_dir():
+        raise ArgumentError(f"{what}: {path!r} is a directory")
+    return p
+
+
+def _size(text: str) -> tuple[int, int]:
+    try:
+        w, h = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise ArgumentError(
+            f"--size: must be WIDTHxHEIGHT, for example 960x720, got {text!r}"
+        ) from None
+    if not (64 <= w <= 4096 and 64 <= h <= 4096):
+        raise ArgumentError(f"--size: width and height must be in [64, 4096], got {text!r}")
+    return w, h
+
+
+def _check_args(args: argparse.Namespace) -> None:
+    if not 0 <= args.port <= 65535:
+        raise ArgumentError(f"--port: must be in [0, 65535], got {args.port}")
+    if not args.host.strip():
+        raise ArgumentError("--host: must not be empty")
+    if args.fps is not None and not 0.5 <= args.fps <= 120:
+        raise ArgumentError(f"--fps: must be in [0.5, 120], got {args.fps:g}")
+    if not 0.01 <= args.speed <= 100:
+        raise ArgumentError(f"--speed: must be in [0.01, 100], got {args.speed:g}")
+    args.export_html = _check_out(args.export_html, "--export-html", ".html")
+    args.export_png = _check_out(args.export_png, "--export-png", ".png")
+    args.export_gif = _check_out(args.export_gif, "--export-gif", ".gif")
+    args.size = _size(args.size)
+
+
+def _is_loopback(host: str) -> bool:
+    import ipaddress
+
+    if host == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return False
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of ``ropearm view`` (and ``python -m ropearm.web``)."""
+    stop = threading.Event()
+
+    def on_signal(signum: int, _frame: object) -> None:
+        stop.set()
+
+    main_thread = threading.current_thread() is threading.main_thread()
+    if main_thread:  # before the slow imports, so an early signal still exits cleanly
+        old = {s: signal.signal(s, on_signal) for s in (signal.SIGTERM, signal.SIGINT)}
+    try:
+        return _main(argv, stop)
+    finally:
+        if main_thread:
+            for s, h in old.items():
+                signal.signal(s, h)
+
+
+def _main(argv: list[str] | None, stop: threading.Event) -> int:
+    args = parser().parse_args(argv)
+    err = sys.stderr
+    try:
+        _check_args(args)
+        from .sources import FileSource, load_result
+
+        result = load_result(args.result, "RESULT")
+    except ValueError as exc:
+        print(f"ropearm view: error: {exc}", file=err)
+        return 2
+    if stop.is_set():
+        return 0
+    exports = [args.export_html, args.export_png, args.export_gif]
+    if any(e is not None for e in exports):
+        from .export import export_gif, export_html, export_png
+        from .run import LoadedRun
+
+        try:
+            run = LoadedRun.from_result(result, label=Path(args.result).name)
+            if args.export_html is not None:
+                export_html(run, args.export_html, fps=args.fps or 30.0, speed=args.speed)
+                print(f"ropearm view: wrote {args.export_html}")
+            if args.export_png is not None:
+                export_png(run, args.export_png, t=args.time, size=args.size)
+                print(f"ropearm view: wrote {args.export_png}")
+            if args.export_gif is not None:
+                export_gif(
+                    run, args.export_gif, fps=args.fps or 15.0, speed=args.speed, size=args.size
+                )
+                print(f"ropearm view: wrote {args.export_gif}")
+        except ImportError as exc:
+            print(f"ropearm view: error: the export needs {exc.name} (pip install it)", file=err)
+            return 1
+        except (OSError, ValueError) as exc:
+            print(f"ropearm view: error: export failed: {exc}", file=err)
+            return 1
+        if not args.serve:
+            return 0
+    from .app import check_bindable, start_viewer
+
+    try:
+        check_bindable(args.host, args.port, ("--host", "--port"))
+        if not _is_loopback(args.host):
+            print(
+                f"ropearm view: warning: binding {args.host}: the viewer has no "
+                "authentication; anyone who can reach this address can see the run",
+                file=err,
+            )
+        handle = start_viewer(FileSource(args.result), host=args.host, port=args.port)
+    except (OSError, ValueError) as exc:
+        print(f"ropearm view: error: {exc}", file=err)
+        return 2
+    try:
+        print(
+            f"ropearm view: {Path(args.result).name} at {handle.url} (Ctrl+C to stop)", flush=True
+        )
+        while not stop.wait(0.5):
+            pass
+    finally:
+        handle.stop()
+    print("ropearm view: stopped", flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

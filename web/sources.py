@@ -1,0 +1,184 @@
+"""Where the viewer's runs come from: one result file, or a job list (the HTTP service).
+
+A source is anything with the two methods of :class:`JobSource`. The viewer calls
+``list_jobs()`` every ``POLL_S`` seconds (from one poller thread, never from a frame
+update) and ``load(job_id)`` when a job is opened, and again while a job that is running
+shows more progress (a partial result, if the source can give one).
+"""
+
+from __future__ import annotations
+
+import os
+import threading
+import zipfile
+from pathlib import Path
+from typing import Any, Protocol, runtime_checkable
+
+from ropearm.sim.result import SimulationResult
+
+POLL_S = 2.0
+FINISHED = ("succeeded", "failed", "cancelled")
+
+
+@runtime_checkable
+class JobSource(Protocol):
+    """The interface the viewer needs from a job list.
+
+    ``list_jobs()`` returns dicts with at least ``id`` (str) and ``status`` (``queued``,
+    ``running``, ``succeeded``, ``failed``, ``cancelled``), and optionally ``progress``
+    (0..1), ``sim_time`` (s), ``t_end`` (s) and ``label`` (str), newest first.
+    ``load(job_id)`` returns the job's result, for a running job its partial result so far,
+    or None when there is none (yet); it may raise for an unreadable file (shown in the
+    GUI).
+    """
+
+    def list_jobs(self) -> list[dict[str, Any]]: ...
+
+    def load(self, job_id: str) -> SimulationResult | None: ...
+
+
+def check_result_file(path: str | Path, what: str = "RESULT") -> Path:
+    """``path`` if it is a readable ropearm result (``.npz`` with metadata), else a
+    :class:`ValueError` naming ``what``."""
+    p = Path(path)
+    if not p.exists():
+        raise ValueError(f"{what}: no such file: {str(p)!r}")
+    if not p.is_file():
+        raise ValueError(f"{what}: not a file: {str(p)!r}")
+    if not os.access(p, os.R_OK):
+        raise ValueError(f"{what}: cannot read {str(p)!r} (permission denied)")
+    if not zipfile.is_zipfile(p):
+        raise ValueError(
+            f"{what}: {str(p)!r} is not a ropearm result (.npz file written by "
+            "`ropearm simulate --out` or SimulationResult.save)"
+        )
+    try:
+        with zipfile.ZipFile(p) as z:
+            names = set(z.namelist())
+    except (OSError, zipfile.BadZipFile) as exc:
+        raise ValueError(f"{what}: cannot read {str(p)!r}: {exc}") from exc
+    missing = {"times.npy", "states.npy", "outputs.npy", "metadata.npy"} - names
+    if missing:
+        raise ValueError(
+            f"{what}: {str(p)!r} is an .npz file but not a ropearm result "
+            f"(missing {sorted(m[:-4] for m in missing)})"
+        )
+    return p
+
+
+def load_result(path: str | Path, what: str = "RESULT") -> SimulationResult:
+    """Load a result file with errors that name ``what``."""
+    p = check_result_file(path, what)
+    try:
+        res = SimulationResult.load(p)
+        res.layouts()
+        res.model_description()
+    except Exception as exc:
+        raise ValueError(f"{what}: {str(p)!r} is not a valid ropearm result: {exc}") from exc
+    return res
+
+
+class FileSource:
+    """A single saved result (``ropearm view RESULT.npz``); re-read when the file changes."""
+
+    def __init__(self, path: str | Path) -> None:
+        self.path = check_result_file(path)
+        self._lock = threading.Lock()
+        self._cache: tuple[float, SimulationResult] | None = None
+
+    @property
+    def job_id(self) -> str:
+        return self.path.name
+
+    def list_jobs(self) -> list[dict[str, Any]]:
+        return [
+            {"id": self.job_id, "status": "succeeded", "progress": 1.0, "label": str(self.path)}
+        ]
+
+    def load(self, job_id: str) -> SimulationResult | None:
+        if job_id != self.job_id:
+            return None
+        with self._lock:
+            mtime = self.path.stat().st_mtime
+            if self._cache is None or self._cache[0] != mtime:
+                self._cache = (mtime, load_result(self.path))
+            return self._cache[1]
+
+
+class StoreJobSource:
+    """The service's job store as a :class:`JobSource` (duck-typed on
+    ``service.store.JobStore``: ``list(status, offset, limit) -> (rows, total)`` and
+    ``result_path(job_id) -> Path``).
+
+    A finished job is read from ``result_path(id)``; a running one from
+    ``partial_path(id)`` (``<id>.partial.npz``), which the job process rewrites atomically
+    with its samples so far (``simulate(snapshot=...)``); before the first one it has no
+    result yet.
+    """
+
+    def __init__(self, store: Any, limit: int = 100) -> None:
+        self.store = store
+        self.limit = limit
+        self._lock = threading.Lock()
+        self._cache: dict[Path, tuple[float, SimulationResult]] = {}
+
+    def list_jobs(self) -> list[dict[str, Any]]:
+        rows, _total = self.store.list(None, 0, self.limit)
+        out = []
+        for row in rows:
+            if row.get("kind", "simulation") != "simulation":
+                continue
+            spec = row.get("spec") or {}
+            model = spec.get("preset") or (spec.get("model") or {}).get("name") or "model"
+            out.append(
+                {
+                    "id": row["id"],
+                    "status": row["status"],
+                    "progress": float(row.get("progress") or 0.0),
+                    "sim_time": float(row.get("sim_time") or 0.0),
+                    "t_end": float(row.get("t_end") or 0.0),
+                    "label": f"{model}, t_end {row.get('t_end') or 0:g} s",
+                }
+            )
+        return out
+
+    def partial_path(self, job_id: str) -> Path:
+        """``store.partial_path(id)`` if the store has it, else ``<id>.partial.npz``."""
+        if hasattr(self.store, "partial_path"):
+            return Path(self.store.partial_path(job_id))
+        return Path(self.store.result_path(job_id)).with_suffix(".partial.npz")
+
+    def load(self, job_id: str) -> SimulationResult | None:
+        final = Path(self.store.result_path(job_id))
+        for path in (final, self.partial_path(job_id)):
+            try:
+                mtime = path.stat().st_mtime
+            except FileNotFoundError:
+                continue
+            with self._lock:
+                hit = self._cache.get(path)
+                if hit is not None and hit[0] == mtime:
+                    return hit[1]
+            try:
+                res = SimulationResult.load(path)
+            except FileNotFoundError:  # renamed between stat and open: the final one exists
+                continue
+            with self._lock:
+                self._cache[path] = (mtime, res)
+                while len(self._cache) > 8:  # a few results in memory, the oldest go
+                    self._cache.pop(next(iter(self._cache)))
+            return res
+        return None
+
+
+class CallableJobSource:
+    """A :class:`JobSource` from two callables (``list_jobs``, ``load``)."""
+
+    def __init__(self, list_jobs, load) -> None:
+        self._list, self._load = list_jobs, load
+
+    def list_jobs(self) -> list[dict[str, Any]]:
+        return list(self._list())
+
+    def load(self, job_id: str) -> SimulationResult | None:
+        return self._load(job_id)
