@@ -6,7 +6,9 @@ Configuration (environment): ``ROPEARM_DATA_DIR`` (jobs database and results, de
 ``ROPEARM_MAX_QUEUE`` (queued jobs before 429, 64), ``ROPEARM_MAX_STEPS`` (per job, 1e7),
 ``ROPEARM_MAX_OUTPUT_BYTES`` (per result, 2e8), ``ROPEARM_MAX_WALL_S`` (per job, 3600),
 ``ROPEARM_MAX_BODY_BYTES`` (request bodies, 2e6), ``ROPEARM_SNAPSHOT_S`` (how often a running
-job writes its samples so far, 2 s).
+job writes its samples so far, 2 s), ``ROPEARM_MAX_SWEEP_TASKS`` (tasks per sweep, 1e4),
+``ROPEARM_SWEEP_WORKERS`` (local Dask worker processes of a sweep, default the CPU count),
+``ROPEARM_DASK_SCHEDULER`` (run sweeps on this Dask scheduler instead).
 """
 
 from __future__ import annotations
@@ -46,6 +48,7 @@ from .jobs import (
 )
 from .model_schema import openapi_components
 from .store import STATUSES, JobStore
+from .sweeps import SweepBody, SweepList, SweepView, check_sweep, sweep_dir
 
 
 @dataclass
@@ -66,6 +69,16 @@ class Settings:
     )
     max_wall_s: float = field(
         default_factory=lambda: float(os.environ.get("ROPEARM_MAX_WALL_S", 3600))
+    )
+    max_sweep_tasks: int = field(
+        default_factory=lambda: int(float(os.environ.get("ROPEARM_MAX_SWEEP_TASKS", 10_000)))
+    )
+    sweep_workers: int | None = field(
+        default_factory=lambda: (
+            int(os.environ["ROPEARM_SWEEP_WORKERS"])
+            if os.environ.get("ROPEARM_SWEEP_WORKERS")
+            else None
+        )
     )
     snapshot_s: float = field(
         default_factory=lambda: float(os.environ.get("ROPEARM_SNAPSHOT_S", 2.0))
@@ -189,6 +202,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         "max_output_bytes": settings.max_output_bytes,
         "max_wall_s": settings.max_wall_s,
         "snapshot_s": settings.snapshot_s,
+        "sweep_workers": settings.sweep_workers,
     }
     executor = Executor(store, settings.workers, limits)
     fmu_lock = threading.Lock()
@@ -290,15 +304,21 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         idempotency_key: str | None = Header(None, max_length=200),
     ) -> JSONResponse:
         normalised = check_simulation(spec, settings.max_steps)
+        return enqueue("simulation", normalised, spec.t_end, idempotency_key, request)
+
+    def enqueue(kind: str, spec: dict, size: float, key: str | None, request: Request):
+        """Queue a job (202), or answer the job of this Idempotency-Key (200), or 429."""
         if store.count("queued") >= settings.max_queue:
             return JSONResponse(
                 status_code=429,
                 headers={"Retry-After": "5"},
                 content={"detail": "the job queue is full, retry later"},
             )
-        job, new = store.create("simulation", normalised, spec.t_end, idempotency_key)
+        job, new = store.create(kind, spec, size, key)
+        if job["kind"] != kind:
+            raise HTTPException(409, f"Idempotency-Key already names a {job['kind']} job")
         executor.notify()
-        view = job_view(job, request)
+        view = VIEWS[kind](job, request)
         return JSONResponse(
             status_code=202 if new else 200, content=view, headers={"Location": view["url"]}
         )
@@ -417,6 +437,109 @@ def create_app(settings: Settings | None = None) -> FastAPI:
                 "metadata": res.metadata,
             }
         )
+
+    def sweep_view(job: dict, request: Request) -> dict:
+        view = job_view(job, request)
+        for key in ("sim_time_s", "t_end_s"):
+            view.pop(key)
+        view.update(
+            tasks_done=int(job["sim_time"]),
+            tasks_total=int(job["t_end"]),
+            url=view["url"].replace("/v1/simulations/", "/v1/sweeps/"),
+        )
+        return view
+
+    VIEWS = {"simulation": job_view, "sweep": sweep_view}
+
+    @app.post(
+        "/v1/sweeps",
+        status_code=202,
+        tags=["sweeps"],
+        response_model=SweepView,
+        responses={
+            200: {"description": "the existing sweep of this Idempotency-Key", "model": SweepView},
+            **codes(409, 429),
+        },
+    )
+    def submit_sweep(
+        body: SweepBody,
+        request: Request,
+        idempotency_key: str | None = Header(None, max_length=200),
+    ) -> JSONResponse:
+        """Validated in full before it is queued (422 naming the field); runs on a local Dask
+        cluster, or on the scheduler at ROPEARM_DASK_SCHEDULER."""
+        spec, n_tasks = check_sweep(body, settings.max_steps, settings.max_sweep_tasks)
+        return enqueue("sweep", spec, n_tasks, idempotency_key, request)
+
+    @app.get("/v1/sweeps", tags=["sweeps"], response_model=SweepList, responses=codes())
+    def list_sweeps(
+        request: Request,
+        status: Literal["queued", "running", "succeeded", "failed", "cancelled"] | None = None,
+        offset: int = Query(0, ge=0, le=10**9),
+        limit: int = Query(50, ge=1, le=500),
+    ):
+        jobs, total = store.list(status, offset, limit, kind="sweep")
+        items = [sweep_view(j, request) for j in jobs]
+        return {"total": total, "offset": offset, "limit": limit, "items": items}
+
+    @app.get("/v1/sweeps/{job_id}", tags=["sweeps"], response_model=SweepView, responses=codes(404))
+    def get_sweep(job_id: str, request: Request) -> dict:
+        return sweep_view(_job(job_id, "sweep"), request)
+
+    @app.delete(
+        "/v1/sweeps/{job_id}",
+        tags=["sweeps"],
+        response_model=SweepView,
+        responses=codes(404, 409),
+    )
+    def cancel_sweep(job_id: str, request: Request) -> dict:
+        """Stops the sweep and its local Dask workers; the rows done so far stay readable."""
+        job = _job(job_id, "sweep")
+        if job["status"] not in ("queued", "running"):
+            raise HTTPException(409, f"sweep is {job['status']}, nothing to cancel")
+        executor.cancel(job_id)
+        return sweep_view(_job(job_id, "sweep"), request)
+
+    @app.get(
+        "/v1/sweeps/{job_id}/result",
+        tags=["sweeps"],
+        responses={
+            200: {
+                "description": "the table: one row per task (parameters, figures, status, "
+                "error), as JSON, CSV or Parquet; while the sweep runs, the rows done so far "
+                "(JSON)",
+                "content": {
+                    "application/json": {},
+                    "text/csv": {},
+                    "application/vnd.apache.parquet": {},
+                },
+            },
+            **codes(404, 409),
+        },
+    )
+    def sweep_result(
+        job_id: str, request: Request, format: Literal["json", "csv", "parquet"] | None = None
+    ):
+        """JSON at any time after the start (pending rows included); CSV and Parquet once
+        the sweep has succeeded."""
+        from ropearm.sweep import load_spec
+        from ropearm.sweep.table import Journal, table_rows
+
+        job = _job(job_id, "sweep")
+        out = sweep_dir(settings.data_dir, job_id)
+        if format is None:
+            accept = request.headers.get("accept", "")
+            format = "csv" if "text/csv" in accept else "parquet" if "parquet" in accept else "json"
+        if format == "json" and job["status"] != "queued":
+            spec = load_spec(job["spec"], task_limit=settings.max_sweep_tasks)
+            rows = table_rows(spec, Journal(out / "journal.jsonl").read())
+            done = sum(r["status"] != "pending" for r in rows)
+            return json_safe({"rows": rows, "complete": done == len(rows)})
+        table = out / ("table.parquet" if format == "parquet" else "table.csv")
+        if job["status"] == "succeeded" and table.is_file():
+            media = "text/csv" if format == "csv" else "application/vnd.apache.parquet"
+            return FileResponse(table, media_type=media, filename=f"{job_id}.{format}")
+        raise HTTPException(409, f"sweep is {job['status']}; no table yet")
 
     @app.post("/v1/modal", tags=["analyses"], responses=codes())
     def modal(spec: AnalysisSpec) -> dict:

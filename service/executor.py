@@ -136,7 +136,9 @@ class Executor:
                         str(self.store.data_dir),
                         self.limits,
                     ),
-                    daemon=True,
+                    # not daemonic: a sweep's job process starts its own local Dask workers;
+                    # stop() and cancel kill the job's process group
+                    daemon=False,
                 )
                 proc.start()
                 # before the child gets to its imports (a spawned child starts afresh); it may

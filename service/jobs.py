@@ -197,9 +197,12 @@ def run_simulation(job_id: str, spec: dict, data_dir: str, limits: dict) -> None
             )
         else:
             store.set_status(job_id, "succeeded", only_if=("running",), summary=summary)
-    except ModelError as exc:
-        store.set_status(job_id, "failed", only_if=("running",), error=str(exc))
     except Exception as exc:
-        store.set_status(
-            job_id, "failed", only_if=("running",), error=f"{type(exc).__name__}: {exc}"
-        )
+        record_failure(store, job_id, exc)
+
+
+def record_failure(store, job_id: str, exc: Exception) -> None:
+    """A running job failed: record why (a ModelError names the field; anything else its
+    type too)."""
+    error = str(exc) if isinstance(exc, ModelError) else f"{type(exc).__name__}: {exc}"
+    store.set_status(job_id, "failed", only_if=("running",), error=error)

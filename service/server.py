@@ -9,19 +9,11 @@ stays on 127.0.0.1 whatever address the API binds.
 from __future__ import annotations
 
 import argparse
-import ipaddress
 import os
 import signal
 import sys
 
-
-def is_loopback(host: str) -> bool:
-    if host == "localhost":
-        return True
-    try:
-        return ipaddress.ip_address(host).is_loopback
-    except ValueError:
-        return False
+from ropearm.net import is_loopback
 
 
 def _exit_cleanly(signum: int, frame: object) -> None:

@@ -2,8 +2,9 @@
 
 Every write is a short transaction, so the API process and the job processes can share the
 database. Result files are written to a temporary name and renamed into place, so a result
-that exists is complete. After a restart, jobs that were ``running`` are marked ``failed``
-with the reason ``interrupted by restart`` and ``queued`` jobs stay queued (they run again);
+that exists is complete. After a restart, simulations that were ``running`` are marked
+``failed`` with the reason ``interrupted by restart``, sweeps that were running are queued
+again (they resume from their journal), and ``queued`` jobs stay queued (they run again);
 finished jobs and their results are untouched.
 """
 
@@ -165,8 +166,13 @@ class JobStore:
             )
 
     def recover(self) -> int:
-        """After a restart: running jobs cannot be resumed; they fail with a clear reason."""
+        """After a restart: running simulations cannot be resumed; they fail with a clear
+        reason. Running sweeps are queued again (they resume from their journal)."""
         with self._connect() as db:
+            db.execute(
+                "UPDATE jobs SET status = 'queued', started = NULL "
+                "WHERE status = 'running' AND kind = 'sweep'"
+            )
             cur = db.execute(
                 "UPDATE jobs SET status = 'failed', finished = ?, error = "
                 "'interrupted by restart' WHERE status = 'running'",

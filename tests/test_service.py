@@ -72,10 +72,16 @@ def server(data_dir, token=None, workers=2, extra_env=None, viewer_port=None):
                 os.killpg(proc.pid, signal.SIGKILL)
 
 
-def wait_for(client, job_id, states=("succeeded", "failed", "cancelled"), timeout=120.0):
+def wait_for(
+    client,
+    job_id,
+    states=("succeeded", "failed", "cancelled"),
+    timeout=120.0,
+    collection="simulations",
+):
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
-        job = client.get(f"/v1/simulations/{job_id}").json()
+        job = client.get(f"/v1/{collection}/{job_id}").json()
         if job["status"] in states:
             return job
         time.sleep(0.05)
@@ -339,3 +345,46 @@ def test_schemathesis_finds_no_server_error_or_schema_violation(tmp_path):
             cwd=tmp_path,  # its cache of found failures stays out of the checkout
         )
     assert proc.returncode == 0, proc.stdout[-5000:]
+
+
+SWEEP = {
+    "name": "service-modal",
+    "job": {"kind": "modal", "preset": "small"},
+    "parameters": [
+        {"path": "kc_scale", "values": [0.5, 1.0, 2.0]},
+        {"path": "driving_ropes[*].youngs_modulus_pa", "values": [1e11, 2e11]},
+    ],
+    "figures": ["f_max_hz"],
+}
+
+
+def test_sweep_job_gives_the_table_of_the_library_run(tmp_path):
+    """POST /v1/sweeps: validated before it is queued, run on a local Dask cluster, and its
+    table equal to the same sweep run serially by the library (same code, same inputs:
+    rel 1e-12)."""
+    from ropearm.sweep import run_sweep
+
+    env = {"ROPEARM_SWEEP_WORKERS": "1"}
+    with server(tmp_path / "data", workers=1, extra_env=env) as (client, _):
+        bad = client.post(
+            "/v1/sweeps", json={**SWEEP, "parameters": [{"path": "no_such", "values": [1]}]}
+        )
+        assert bad.status_code == 422 and bad.json()["field"].startswith("parameters[0]")
+        r = client.post("/v1/sweeps", json=SWEEP)
+        assert r.status_code == 202, r.text
+        job = r.json()
+        assert job["tasks_total"] == 6 and r.headers["location"].endswith(f"/v1/sweeps/{job['id']}")
+        assert client.get(f"/v1/simulations/{job['id']}").status_code == 404
+        done = wait_for(client, job["id"], collection="sweeps", timeout=300)
+        assert done["status"] == "succeeded", done
+        assert done["tasks_done"] == 6 and done["progress"] == 1.0
+        rows = client.get(f"/v1/sweeps/{job['id']}/result").json()["rows"]
+        text = client.get(f"/v1/sweeps/{job['id']}/result", params={"format": "csv"}).text
+        assert len(text.strip().splitlines()) == 1 + 6
+        listed = client.get("/v1/sweeps").json()
+        assert [s["id"] for s in listed["items"]] == [job["id"]]
+    ref = run_sweep(SWEEP, tmp_path / "serial", scheduler="serial").rows()
+    assert [r["status"] for r in rows] == ["succeeded"] * 6, rows
+    by_id = {r["task_id"]: r for r in ref}
+    for row in rows:
+        assert row["f_max_hz"] == pytest.approx(by_id[row["task_id"]]["f_max_hz"], rel=1e-12)

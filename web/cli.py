@@ -12,6 +12,8 @@ import sys
 import threading
 from pathlib import Path
 
+from ropearm.net import is_loopback
+
 EPILOG = """\
 With --export-html / --export-png / --export-gif the files are written and the command
 exits (add --serve to serve afterwards). The HTML file is a standalone playback (no
@@ -85,17 +87,6 @@ def _check_args(args: argparse.Namespace) -> None:
     args.size = _size(args.size)
 
 
-def _is_loopback(host: str) -> bool:
-    import ipaddress
-
-    if host == "localhost":
-        return True
-    try:
-        return ipaddress.ip_address(host).is_loopback
-    except ValueError:
-        return False
-
-
 def main(argv: list[str] | None = None) -> int:
     """Entry point of ``ropearm view`` (and ``python -m ropearm.web``)."""
     stop = threading.Event()
@@ -157,7 +148,7 @@ def _main(argv: list[str] | None, stop: threading.Event) -> int:
 
     try:
         check_bindable(args.host, args.port, ("--host", "--port"))
-        if not _is_loopback(args.host):
+        if not is_loopback(args.host):
             print(
                 f"ropearm view: warning: binding {args.host}: the viewer has no "
                 "authentication; anyone who can reach this address can see the run",

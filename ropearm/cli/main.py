@@ -344,6 +344,10 @@ def parser() -> argparse.ArgumentParser:
     s = sub.add_parser("build", help="generate and compile (or find in the cache) a model")
     model_args(s)
     s.set_defaults(func=cmd_build)
+
+    from ..sweep.cli import register_cli as register_sweep
+
+    register_sweep(sub)
     return p
 
 

@@ -15,6 +15,7 @@ Conventions (see ``docs/conventions.md``):
 
 from __future__ import annotations
 
+import contextvars
 import json
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -27,6 +28,10 @@ from . import checks as ck
 from .errors import ModelError
 
 FORMAT = "ropearm.model/1"
+# set while from_dict constructs a description from parts it has just parsed
+_PARTS_PARSED: contextvars.ContextVar[bool] = contextvars.ContextVar(
+    "ropearm_parts_parsed", default=False
+)
 ELASTICITY_LAWS = ("paper", "hooke")
 
 
@@ -386,7 +391,7 @@ class ModelDescription:
         name = d["name"]
         if not isinstance(name, str) or not name:
             raise ModelError("name", f"must be a non-empty string, got {name!r}")
-        return cls(
+        parts = dict(
             name=name,
             platform=Platform.parse(d["platform"], "platform"),
             mount=Mount.parse(d["mount"], "mount"),
@@ -398,6 +403,11 @@ class ModelDescription:
             ),
             description=str(d.get("description", "")),
         )
+        token = _PARTS_PARSED.set(True)
+        try:
+            return cls(**parts)
+        finally:
+            _PARTS_PARSED.reset(token)
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -442,7 +452,12 @@ class ModelDescription:
         return ModelDescription.from_dict(data)
 
     def __post_init__(self) -> None:
-        # direct construction is validated like from_dict (the parts re-parse cheaply)
+        # direct construction is validated like from_dict; from_dict has parsed the parts
+        # already (half the cost of a description in a sweep task), so only the checks
+        # across parts run then
+        if _PARTS_PARSED.get():
+            _check_rope_geometry(self)
+            return
         if not isinstance(self.name, str) or not self.name:
             raise ModelError("name", f"must be a non-empty string, got {self.name!r}")
         Platform.parse(self.platform.to_dict(), "platform")

@@ -1,0 +1,450 @@
+"""The worker side of a sweep: run batches of tasks against per-process cached models.
+
+A worker process keeps, in module-level dictionaries, the parsed base of every sweep it has
+seen (by the sweep's digest) and one compiled :class:`~ropearm.Model` per topology (by the
+topology digest). A task changes numbers only, through ``Model.with_description``, which
+reuses the compiled library: no task generates or compiles code. The client builds the
+library (and the vibration analysis functions) into the shared cache directory before it
+dispatches anything, and tells the workers where that directory is.
+
+Every task catches its own failures: a diverged simulation is a row with status
+``diverged`` (and the figures of the diverged run), a value the model's validation rejects
+is ``invalid``, anything else that raises is ``failed`` with the error text. None of them
+takes the worker down.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import socket
+import threading
+import time
+import traceback
+import zlib
+from collections import OrderedDict
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from ..model.errors import ModelError
+
+_LOCK = threading.RLock()
+_BASES: OrderedDict[str, Base] = OrderedDict()  # recent sweeps by digest (long-lived workers)
+BASE_CACHE = 8
+_MODELS: dict[str, Any] = {}  # topology digest -> Model
+#: recent task models by (topology digest, the model-changing parameter values): tasks of a
+#: grid that differ only in job fields share one description and model
+_TASK_MODELS: OrderedDict[tuple, Any] = OrderedDict()
+TASK_MODEL_CACHE = 64
+_REFERENCES: OrderedDict[tuple, np.ndarray] = OrderedDict()
+#: what this process did: models loaded from the cache, libraries it had to compile
+STATS = {"models_loaded": 0, "libraries_compiled": 0, "tasks": 0}
+
+
+class PhysicsFailure(Exception):
+    """The physics did not give a result (for example no stable step): status diverged."""
+
+
+@dataclass
+class Base:
+    """What every task of a sweep shares (sent to the workers compressed, parsed once)."""
+
+    digest: str
+    kind: str
+    job: dict
+    model_json: str
+    parameters: list[dict]
+    figures: list[str]
+    capstan: bool | None
+    max_steps: int
+    cache_dir: str | None
+    _description: Any = field(default=None, repr=False)
+    _parameters: Any = field(default=None, repr=False)
+
+    def fresh_model(self) -> dict:
+        """A new copy of the base model description dict."""
+        return json.loads(self.model_json)
+
+    def description(self):
+        """The base :class:`ModelDescription` (parsed once)."""
+        from ..model.description import ModelDescription
+
+        with _LOCK:
+            if self._description is None:
+                self._description = ModelDescription.from_dict(self.fresh_model())
+            return self._description
+
+    def params(self) -> list:
+        """The parameters as :class:`~ropearm.sweep.spec.Parameter` (targets and apply)."""
+        from .spec import Parameter, Target
+
+        with _LOCK:
+            if self._parameters is None:
+                self._parameters = [
+                    Parameter(
+                        p["name"],
+                        tuple(
+                            Target(scope, ".".join(tok), tuple(tok)) for scope, tok in p["targets"]
+                        ),
+                        p["apply"],
+                        None,
+                        None,
+                        False,
+                        {},
+                    )
+                    for p in self.parameters
+                ]
+            return self._parameters
+
+
+def encode_base(spec, cache_dir: str | None) -> bytes:
+    """The compressed base of a sweep for the workers (a few kB even for the paper arm)."""
+    data = {
+        "digest": spec.digest,
+        "kind": spec.kind,
+        "job": spec.job,
+        "model_json": json.dumps(spec.model, separators=(",", ":")),
+        "parameters": [
+            {
+                "name": p.name,
+                "apply": p.apply,
+                "targets": [[t.scope, list(t.tokens)] for t in p.targets],
+            }
+            for p in spec.parameters
+        ],
+        "figures": list(spec.figures),
+        "capstan": spec.capstan,
+        "max_steps": spec.max_steps,
+        "cache_dir": cache_dir,
+    }
+    return zlib.compress(json.dumps(data, separators=(",", ":")).encode(), 6)
+
+
+def decode_base(blob: bytes) -> Base:
+    """The parsed base of a sweep, cached in this process by the sweep's digest."""
+    data = json.loads(zlib.decompress(blob))
+    with _LOCK:
+        base = _BASES.get(data["digest"])
+        if base is None:
+            base = Base(**data)
+            _BASES[base.digest] = base
+            while len(_BASES) > BASE_CACHE:
+                _BASES.popitem(last=False)
+        _BASES.move_to_end(base.digest)
+        return base
+
+
+class _CacheDir:
+    """Point the library cache at the client's directory while a model is loaded (when this
+    machine sees that directory); the worker's own cache otherwise."""
+
+    def __init__(self, path: str | None) -> None:
+        self.path = path if path and os.path.isdir(path) else None
+        self.old: str | None = None
+
+    def __enter__(self) -> None:
+        if self.path is not None:
+            self.old = os.environ.get("ROPEARM_CACHE_DIR")
+            os.environ["ROPEARM_CACHE_DIR"] = self.path
+
+    def __exit__(self, *exc: object) -> None:
+        if self.path is not None:
+            if self.old is None:
+                os.environ.pop("ROPEARM_CACHE_DIR", None)
+            else:
+                os.environ["ROPEARM_CACHE_DIR"] = self.old
+
+
+def model_options(kind: str, job: dict) -> dict:
+    """The ``Model`` options (variant, formulation, Jacobian) a job of ``kind`` needs."""
+    if kind != "simulation":  # the analyses work on the elastic model
+        return {"variant": "elastic", "formulation": None, "jacobian": False}
+    implicit = "implicit-midpoint" in (job["method"], job.get("reference_method"))
+    return {
+        "variant": job["variant"],
+        "formulation": job["formulation"],
+        "jacobian": implicit,
+    }
+
+
+def base_model(base: Base, description) -> Any:
+    """This process's compiled model of the sweep's topology (loaded once per topology)."""
+    from ..codegen.build import CFLAGS, LIB_NAME
+    from ..codegen.cache import cache_dir, compiler, library_key
+    from ..compiled import Model
+    from ..dynamics.topology import Topology
+
+    opts = model_options(base.kind, base.job)
+    top = Topology.of(description, capstan=base.capstan, **opts)
+    key = top.digest()
+    with _LOCK:
+        model = _MODELS.get(key)
+        if model is None:
+            with _CacheDir(base.cache_dir):
+                lib_dir = cache_dir() / library_key(top.to_dict(), compiler(), CFLAGS)
+                cached = (lib_dir / LIB_NAME).is_file() and (lib_dir / "meta.json").is_file()
+                model = Model(description, capstan=top.capstan, **opts)
+            STATS["models_loaded"] += 1
+            STATS["libraries_compiled"] += 0 if cached else 1
+            _MODELS[key] = model
+        return model
+
+
+def _worker_name() -> str:
+    try:
+        from distributed import get_worker
+
+        return get_worker().address
+    except (ImportError, ValueError):
+        return f"local:{socket.gethostname()}:{os.getpid()}"
+
+
+def run_batch(blob: bytes, tasks: Sequence[tuple[int, str, dict, int]]) -> list[dict]:
+    """Run tasks ``(index, task_id, params, attempt)`` of the sweep ``blob``; their rows."""
+    base = decode_base(blob)
+    worker = _worker_name()
+    return [run_task(base, *t, worker=worker) for t in tasks]
+
+
+def run_task(
+    base: Base, index: int, task_id: str, params: dict, attempt: int = 1, worker: str = ""
+) -> dict:
+    """One row: the figures of one task, its status and error, attempt number, wall time."""
+    t0 = time.perf_counter()
+    figures: dict[str, Any] = {}
+    status, error = "succeeded", ""
+    try:
+        figures, status, error = _compute(base, params)
+    except ModelError as exc:
+        status, error = "invalid", str(exc)
+    except PhysicsFailure as exc:
+        status, error = "diverged", str(exc)
+    except Exception as exc:
+        status = "failed"
+        tb = traceback.extract_tb(exc.__traceback__)
+        where = f" (at {tb[-1].filename.rsplit('/', 1)[-1]}:{tb[-1].lineno})" if tb else ""
+        error = f"{type(exc).__name__}: {exc}{where}"
+    STATS["tasks"] += 1
+    return {
+        "task_id": task_id,
+        "index": index,
+        "params": params,
+        "figures": {f: _clean(figures.get(f)) for f in base.figures},
+        "status": status,
+        "error": error,
+        "attempts": attempt,
+        "wall_s": time.perf_counter() - t0,
+        "worker": worker,
+    }
+
+
+def _clean(v: Any) -> Any:
+    if v is None:
+        return None
+    if isinstance(v, bool | np.bool_):
+        return bool(v)
+    if isinstance(v, int | np.integer):
+        return int(v)
+    v = float(v)
+    return v if math.isfinite(v) else None
+
+
+def _compute(base: Base, params: dict) -> tuple[dict, str, str]:
+    from ..model.description import ModelDescription
+    from .spec import _check_job_numbers, apply_params
+
+    job, model_dict = apply_params(base.job, base.fresh_model, base.params(), params)
+    _check_job_numbers(base.kind, job, base.max_steps)
+    model = base_model(base, base.description())
+    if model_dict is not None:
+        key = (
+            model.topology.digest(),
+            base.digest,
+            json.dumps([params[p.name] for p in base.params() if p.scope_model]),
+        )
+        with _LOCK:
+            cached = _TASK_MODELS.get(key)
+            if cached is not None:
+                _TASK_MODELS.move_to_end(key)
+        if cached is None:
+            cached = model.with_description(ModelDescription.from_dict(model_dict))
+            with _LOCK:
+                _TASK_MODELS[key] = cached
+                while len(_TASK_MODELS) > TASK_MODEL_CACHE:
+                    _TASK_MODELS.popitem(last=False)
+        model = cached
+    if base.kind == "modal":
+        return _modal(model, job), "succeeded", ""
+    if base.kind == "stability":
+        return _stability(model, job)
+    return _simulation(model, job, base.max_steps)
+
+
+def _modal(model, job: dict) -> dict:
+    from ..modal import modal_analysis
+
+    res = modal_analysis(
+        model,
+        kc_scale=job["kc_scale"],
+        kd_scale=job["kd_scale"],
+        exact=job["exact"],
+        variant=job["variant"],
+    )
+    out = dict(res.summary())
+    out.pop("frequencies_hz", None)
+    if res.reduced is not None:
+        out["reduced_f_max_hz"] = res.reduced.f_max_hz
+    out.update({k: v for k, v in res.settings.items() if k.startswith(("paper_", "exact_"))})
+    return out
+
+
+def bounded_step_bound(
+    model, method: str, *, guess: float, t_end: float, rel_tol: float, span: float = 64.0
+) -> tuple[float, int]:
+    """The largest stable step (s) by the bisection of
+    :func:`ropearm.stability.measured_step_bound` (the same probes, the same criterion), but
+    searching only within ``[guess / span, guess * span]``: a model that is unstable at
+    every step (buckled by its pretension) raises :class:`PhysicsFailure` instead of
+    halving the step for ever. Also returns the number of simulations."""
+    from ..stability import is_stable
+
+    lo, hi = 0.5 * guess, 2.0 * guess
+    runs = 0
+
+    def stable(dt: float) -> bool:
+        nonlocal runs
+        runs += 1
+        return is_stable(model, dt, method, t_end)
+
+    while not stable(lo):
+        hi, lo = lo, 0.5 * lo
+        if lo < guess / span:
+            raise PhysicsFailure(
+                f"no stable {method} step down to {hi:.3g} s ({span:g} x below the predicted "
+                f"bound {guess:.3g} s): the rest state is unstable (for example buckled by "
+                "the rope pretension)"
+            )
+    while stable(hi):
+        lo, hi = hi, 2.0 * hi
+        if hi > guess * span:
+            raise PhysicsFailure(
+                f"every {method} step up to {lo:.3g} s ({span:g} x the predicted bound) is "
+                "stable: the bound is not where the vibration analysis puts it"
+            )
+    while hi - lo > rel_tol * lo:
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if stable(mid) else (lo, mid)
+    return lo, runs
+
+
+def _stability(model, job: dict) -> tuple[dict, str, str]:
+    from ..stability import stability_analysis
+
+    res = stability_analysis(model, job["method"], measure=False, variant=job["variant"])
+    out = dict(res.summary())
+    if job["measure"]:
+        try:
+            dt, runs = bounded_step_bound(
+                model,
+                job["method"],
+                guess=res.predicted_dt_max_s,
+                t_end=job["t_end"],
+                rel_tol=job["rel_tol"],
+            )
+        except PhysicsFailure as exc:
+            return out, "diverged", str(exc)
+        out["measured_dt_max_s"] = dt
+        out["measured_over_predicted"] = dt / res.predicted_dt_max_s
+        out["bisection_runs"] = runs
+    return out, "succeeded", ""
+
+
+def _reference_tip(model, x0, inputs, job: dict) -> np.ndarray:
+    """The tip position at t_end of the reference run (cached per model and settings)."""
+    from ..sim.simulate import simulate
+
+    key = (
+        model.built.key,
+        model.p.tobytes(),
+        np.asarray(x0).tobytes(),
+        json.dumps(inputs, sort_keys=True),
+        job["t_end"],
+        job["reference_dt"],
+        job["reference_method"],
+    )
+    with _LOCK:
+        hit = _REFERENCES.get(key)
+        if hit is not None:
+            _REFERENCES.move_to_end(key)
+            return hit
+    n = max(1, round(job["t_end"] / job["reference_dt"]))
+    ref = simulate(
+        model,
+        x0,
+        t_end=job["t_end"],
+        dt=job["reference_dt"],
+        inputs=inputs,
+        method=job["reference_method"],
+        decimation=max(1, n),
+        energy_limit_factor=job["energy_limit_factor"],
+    )
+    if ref.diverged:
+        raise PhysicsFailure(f"the reference run (reference_dt) {ref.message}")
+    tip = np.array(ref.output("tip_position")[-1])
+    with _LOCK:
+        _REFERENCES[key] = tip
+        while len(_REFERENCES) > 16:
+            _REFERENCES.popitem(last=False)
+    return tip
+
+
+def _simulation(model, job: dict, max_steps: int) -> tuple[dict, str, str]:
+    from ..sim.simulate import simulate
+    from ..sim.state import example2_inputs, initial_state
+
+    x0 = initial_state(model, job["initial_state"])
+    inputs = job["inputs"]
+    if inputs is None and model.variant == "rigid":
+        inputs = example2_inputs(model)
+    dt = job["dt"]
+    if dt == "auto":
+        from ..stability import stability_analysis
+
+        elastic = model if model.variant == "elastic" else model.with_variant("elastic")
+        dt = 0.9 * stability_analysis(elastic).predicted_dt_max_s
+        if job["t_end"] / dt > max_steps:
+            raise ModelError(
+                "job.t_end", f"{job['t_end'] / dt:.3g} steps (dt = 'auto') is over {max_steps}"
+            )
+    res = simulate(
+        model,
+        x0,
+        t_end=job["t_end"],
+        dt=dt,
+        inputs=inputs,
+        decimation=job["decimation"],
+        method=job["method"],
+        energy_limit_factor=job["energy_limit_factor"],
+    )
+    out = dict(res.summary())
+    out["dt_s"] = dt
+    tip = res.output("tip_position")
+    out["tip_x_m"], out["tip_y_m"], out["tip_z_m"] = (float(v) for v in tip[-1])
+    out["tip_displacement_m"] = float(np.linalg.norm(tip[-1] - tip[0]))
+    out["max_constraint_violation_rad"] = float(np.max(res.output("constraint_violation")[:, 0]))
+    if res.diverged:
+        return out, "diverged", res.message
+    if job["reference_dt"] is not None:
+        out["tip_error_m"] = float(np.linalg.norm(tip[-1] - _reference_tip(model, x0, inputs, job)))
+    return out, "succeeded", ""
+
+
+def worker_info() -> dict:
+    """This process: ropearm version, pid, host, and :data:`STATS` (for ``client.run``)."""
+    from .. import __version__
+
+    return {"ropearm": __version__, "pid": os.getpid(), "host": socket.gethostname(), **STATS}
