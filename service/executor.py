@@ -135,6 +135,7 @@ class Executor:
                         job["spec"],
                         str(self.store.data_dir),
                         self.limits,
+                        os.getpid(),
                     ),
                     # not daemonic: a sweep's job process starts its own local Dask workers;
                     # stop() and cancel kill the job's process group

@@ -388,3 +388,60 @@ def test_sweep_job_gives_the_table_of_the_library_run(tmp_path):
     by_id = {r["task_id"]: r for r in ref}
     for row in rows:
         assert row["f_max_hz"] == pytest.approx(by_id[row["task_id"]]["f_max_hz"], rel=1e-12)
+
+
+def _processes_with_data_dir(data_dir) -> list[int]:
+    import psutil
+
+    found = []
+    for p in psutil.process_iter():
+        try:
+            if p.environ().get("ROPEARM_DATA_DIR") == str(data_dir) and p.status() != "zombie":
+                found.append(p.pid)
+        except (psutil.Error, OSError):
+            continue
+    return found
+
+
+def test_a_sweep_running_at_a_crash_resumes_after_the_restart(tmp_path):
+    """SIGKILL the server while a sweep runs: its job process dies with it (nothing keeps
+    writing), the next start queues the sweep again and it resumes from its journal: every
+    row arrives, and no task that had finished runs again (journal lines == tasks)."""
+    spec = {
+        "name": "crash",
+        "job": {"kind": "stability", "preset": "small", "measure": True, "t_end": 0.2},
+        "parameters": [
+            {
+                "path": "driving_ropes[*].youngs_modulus_pa",
+                "apply": "scale",
+                "linspace": [0.5, 2.0, 10],
+            }
+        ],
+        "figures": ["measured_dt_max_s"],
+        "batch_size": 1,
+    }
+    env = {"ROPEARM_SWEEP_WORKERS": "1"}
+    with server(tmp_path, workers=1, extra_env=env) as (client, proc):
+        r = client.post("/v1/sweeps", json=spec)
+        assert r.status_code == 202, r.text
+        sid = r.json()["id"]
+        deadline = time.monotonic() + 120
+        while client.get(f"/v1/sweeps/{sid}").json()["tasks_done"] < 2:
+            assert time.monotonic() < deadline, "the sweep did not get going"
+            time.sleep(0.05)
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait(timeout=10)
+    deadline = time.monotonic() + 20
+    while left := _processes_with_data_dir(tmp_path):  # the job and its Dask workers end
+        assert time.monotonic() < deadline, f"still running after the crash: {left}"
+        time.sleep(0.05)
+    journal = tmp_path / "sweeps" / sid / "journal.jsonl"
+    lines = len(journal.read_text().splitlines())
+    assert 2 <= lines < 10
+    with server(tmp_path, workers=1, extra_env=env) as (client, _):
+        done = wait_for(client, sid, collection="sweeps", timeout=300)
+        assert done["status"] == "succeeded", done
+        assert done["summary"]["resumed"] == lines and done["summary"]["executed"] == 10 - lines
+        rows = client.get(f"/v1/sweeps/{sid}/result").json()["rows"]
+    assert [r["status"] for r in rows] == ["succeeded"] * 10
+    assert len(journal.read_text().splitlines()) == 10
