@@ -3,7 +3,8 @@
 Run: ``python benchmarks/bench_service.py``. Starts the server on a free loopback port with 2
 job processes, queues 8 simulation jobs, then sends rounds of status requests, n in flight at
 once on n keep-alive connections (a lean asyncio client on the same machine:
-tests/helpers_http_load.py), and prints the latency percentiles and the throughput.
+tests/helpers_http_load.py), and prints the latency percentiles and the throughput: counting
+the first round on new connections, and on connections already in use (pollers keep theirs).
 """
 
 from __future__ import annotations
@@ -30,16 +31,19 @@ def main() -> None:
         time.sleep(1.0)  # let the job processes start
         paths = [f"/v1/simulations/{jid}" for jid in ids]
         for n, rounds in ((1, 200), (20, 20), (50, 10), (200, 10)):
-            t0 = time.perf_counter()
-            res = concurrent_gets(str(client.base_url), paths, n, rounds)
-            wall = time.perf_counter() - t0
-            lat = np.array([dt for _, dt in res]) * 1e3
-            errors = sum(code != 200 for code, _ in res)
-            print(
-                f"  {n:4d} concurrent status requests x {rounds:3d} rounds: "
-                f"p50 {np.percentile(lat, 50):6.1f} ms, p99 {np.percentile(lat, 99):6.1f} ms, "
-                f"max {lat.max():6.1f} ms, {len(res) / wall:6.0f} req/s, errors {errors}"
-            )
+            for warmup in (0, 1):
+                t0 = time.perf_counter()
+                res = concurrent_gets(str(client.base_url), paths, n, rounds, warmup=warmup)
+                wall = time.perf_counter() - t0
+                lat = np.array([dt for _, dt in res]) * 1e3
+                errors = sum(code != 200 for code, _ in res)
+                kind = "kept-alive connections" if warmup else "new connections      "
+                print(
+                    f"  {n:4d} in flight x {rounds:3d} rounds, {kind}: "
+                    f"p50 {np.percentile(lat, 50):6.1f} ms, p99 {np.percentile(lat, 99):6.1f} ms, "
+                    f"max {lat.max():6.1f} ms, {(warmup + rounds) * n / wall:6.0f} req/s, "
+                    f"errors {errors}"
+                )
         running = client.get("/v1/simulations", params={"status": "running"}).json()["total"]
         print(f"  jobs running during the bursts: {running} of 2 workers")
 

@@ -1,6 +1,6 @@
 """Sweep throughput benchmark (issue 8): modal tasks on 1 and 2 local Dask workers.
 
-Run: ``python benchmarks/bench_sweep.py [--tasks 80] [--repeat 5]``. A sweep of modal analyses
+Run: ``python benchmarks/bench_sweep.py [--tasks 320] [--repeat 3]``. A sweep of modal analyses
 of the paper preset, each task with its own driving-rope Young's modulus and K_cv scale (so
 every task validates a new model description, makes a new model on the cached library and
 solves the eigenproblem), runs on a ``LocalCluster`` of 1 and of 2 worker processes (one
@@ -70,8 +70,8 @@ def cluster(workers: int):
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--tasks", type=int, default=80)
-    ap.add_argument("--repeat", type=int, default=5)
+    ap.add_argument("--tasks", type=int, default=320)  # amortises the per-sweep files
+    ap.add_argument("--repeat", type=int, default=3)
     args = ap.parse_args()
 
     import dask

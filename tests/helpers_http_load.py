@@ -27,7 +27,7 @@ async def _read_response(reader: asyncio.StreamReader) -> tuple[int, bytes]:
 
 
 async def _rounds(
-    base: str, paths: list[str], n: int, rounds: int, headers: dict[str, str]
+    base: str, paths: list[str], n: int, rounds: int, headers: dict[str, str], warmup: int
 ) -> list[tuple[int, float]]:
     url = urlsplit(base)
     extra = "".join(f"{k}: {v}\r\n" for k, v in headers.items())
@@ -43,8 +43,10 @@ async def _rounds(
         return status, time.perf_counter() - t0
 
     try:
-        for _ in range(rounds):
-            results += await asyncio.gather(*(one(i) for i in range(n)))
+        for k in range(warmup + rounds):
+            got = await asyncio.gather(*(one(i) for i in range(n)))
+            if k >= warmup:
+                results += got
     finally:
         for _, writer in conns:
             writer.close()
@@ -57,7 +59,10 @@ def concurrent_gets(
     n: int,
     rounds: int = 1,
     headers: dict[str, str] | None = None,
+    warmup: int = 0,
 ) -> list[tuple[int, float]]:
     """``rounds`` times, ``n`` GET requests in flight at once, one per open keep-alive
-    connection (paths taken round-robin). Returns (status code, latency in s) per request."""
-    return asyncio.run(_rounds(base, paths, n, rounds, headers or {}))
+    connection (paths taken round-robin), after ``warmup`` rounds that are not reported (the
+    first request of a new connection costs the server more). Returns (status code, latency
+    in s) per request."""
+    return asyncio.run(_rounds(base, paths, n, rounds, headers or {}, warmup))
