@@ -82,35 +82,20 @@ def _compute(key: str) -> tuple[Mode, ...]:
     top = model.topology
     arm = float(sum(lk.length_m for lk in desc.links))
     sizes = top.group_sizes
-    out: list[Mode] = []
-    elastic = modal_analysis(model, variant="elastic")
-    for k in range(elastic.frequencies_hz.size):
-        phi = _normalise(elastic.modes[:, k], arm)
-        out.append(
-            Mode(
-                "elastic",
-                k + 1,
-                float(elastic.frequencies_hz[k]),
-                bool(elastic.rigid_body[k]),
-                phi,
-                _participation(phi, sizes),
-            )
-        )
+
+    def modes_of(kind: str, res, to_full: np.ndarray | None = None) -> list[Mode]:
+        shapes = res.modes if to_full is None else to_full @ res.modes
+        found = []
+        for k in range(shapes.shape[1]):
+            phi = _normalise(shapes[:, k], arm)
+            f_hz, rigid_body = float(res.frequencies_hz[k]), bool(res.rigid_body[k])
+            found.append(Mode(kind, k + 1, f_hz, rigid_body, phi, _participation(phi, sizes)))
+        return found
+
+    out = modes_of("elastic", modal_analysis(model, variant="elastic"))
     rigid = modal_analysis(model, variant="rigid-connecting").reduced
     if rigid is not None:
-        t = group_matrix(top)
-        for k in range(rigid.frequencies_hz.size):
-            phi = _normalise(t @ rigid.modes[:, k], arm)
-            out.append(
-                Mode(
-                    "rigid-connecting",
-                    k + 1,
-                    float(rigid.frequencies_hz[k]),
-                    bool(rigid.rigid_body[k]),
-                    phi,
-                    _participation(phi, sizes),
-                )
-            )
+        out += modes_of("rigid-connecting", rigid, group_matrix(top))
     return tuple(out)
 
 

@@ -143,28 +143,26 @@ class ArmScene:
         scales[:, 2] = geom.link_lengths / lref
         self._link_scales = scales
         link_rgb = GROUP_RGB[geom.link_group % len(GROUP_RGB)]
-        self.links = scene.add_batched_meshes_simple(
-            f"{prefix}/links",
-            lv,
-            lf,
-            batched_wxyzs=run.body_wxyz[i0, 1:],
-            batched_positions=run.body_pos[i0, 1:],
-            batched_scales=scales,
-            batched_colors=link_rgb,
-            cast_shadow=False,
-            receive_shadow=False,
-        )
-        self.ghost = scene.add_batched_meshes_simple(
-            f"{prefix}/ghost",
-            lv,
-            lf,
-            batched_wxyzs=run.body_wxyz[i0, 1:],
-            batched_positions=run.body_pos[i0, 1:],
-            batched_scales=scales,
-            batched_colors=GHOST_RGB,
+
+        def link_batch(name: str, colors: np.ndarray, **kwargs: Any):
+            return scene.add_batched_meshes_simple(
+                f"{prefix}/{name}",
+                lv,
+                lf,
+                batched_wxyzs=run.body_wxyz[i0, 1:],
+                batched_positions=run.body_pos[i0, 1:],
+                batched_scales=scales,
+                batched_colors=colors,
+                cast_shadow=False,
+                receive_shadow=False,
+                **kwargs,
+            )
+
+        self.links = link_batch("links", link_rgb)
+        self.ghost = link_batch(
+            "ghost",
+            GHOST_RGB,
             opacity=0.25,
-            cast_shadow=False,
-            receive_shadow=False,
             visible=False,
         )
         r_joint = 0.35 * geom.joint_radius

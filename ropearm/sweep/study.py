@@ -87,6 +87,17 @@ def _meta(out_dir: Path) -> dict:
     return json.loads((out_dir / tb.SPEC).read_text())
 
 
+def _log_axes(ax, xlabel: str, ylabel: str, title: str) -> None:
+    """Log-log axes with labels, title, grid and legend."""
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8)
+
+
 def plot_sweep(out_dir: str | Path, path: str | Path | None = None) -> Path:
     """Plot the results in ``out_dir`` with the plot its spec names (``plot``; the generic
     one by default) into ``path`` (default ``out_dir/plot.png``); the PNG's path."""
@@ -119,13 +130,12 @@ def plot_fmax_vs_stiffness(rows: Sequence[dict], path: str | Path, *, paper: boo
         ax.plot([1.0], [PAPER_F_MAX_HZ], "k*", ms=11, label="paper: 1217 Hz")
         ax.plot([10.0], [PAPER_F_KC10_HZ], "C0*", ms=13, mec="k", label="paper: K_cv x 10")
         ax.plot([10.0], [PAPER_F_KD10_HZ], "C1*", ms=13, mec="k", label="paper: K_dv x 10")
-    ax.set_xscale("log")
-    ax.set_yscale("log")
-    ax.set_xlabel("scale factor on the stiffness matrix")
-    ax.set_ylabel("highest natural frequency f_max (Hz)")
-    ax.set_title("f_max against K_cv and K_dv (paper Sec. 3.2)")
-    ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=8)
+    _log_axes(
+        ax,
+        "scale factor on the stiffness matrix",
+        "highest natural frequency f_max (Hz)",
+        "f_max against K_cv and K_dv (paper Sec. 3.2)",
+    )
     kcs = sorted({r["kc_scale"] for r in rows})
     kds = sorted({r["kd_scale"] for r in rows})
     grid = {(r["kc_scale"], r["kd_scale"]): r["f_max_hz"] for r in rows}
@@ -176,13 +186,12 @@ def plot_step_bound_vs_modulus(
             ms=11,
             label="paper: observed, E / 100 -> x 10",
         )
-    ax.set_xscale("log")
-    ax.set_yscale("log")
-    ax.set_xlabel("factor on Young's modulus (and pretension)")
-    ax.set_ylabel("RK4 step bound (s)")
-    ax.set_title("RK4 step bound against Young's modulus (paper Sec. 4)")
-    ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=8)
+    _log_axes(
+        ax,
+        "factor on Young's modulus (and pretension)",
+        "RK4 step bound (s)",
+        "RK4 step bound against Young's modulus (paper Sec. 4)",
+    )
     ratio = sorted(
         (r["e_factor"], r["measured_over_predicted"])
         for r in _ok(rows, "e_factor", "measured_over_predicted")
