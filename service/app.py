@@ -51,41 +51,43 @@ from .store import STATUSES, JobStore
 from .sweeps import SweepBody, SweepList, SweepView, check_sweep, sweep_dir
 
 
+def env_number(name: str, default: float | None, lo: float, hi: float, integer: bool = True):
+    """The number in environment variable ``name`` (``default`` when unset or empty), checked
+    to lie in [lo, hi]; a ValueError naming the variable otherwise."""
+    text = os.environ.get(name, "")
+    if not text.strip():
+        return default
+    try:
+        value = float(text)
+    except ValueError:
+        value = float("nan")
+    if not lo <= value <= hi or (integer and value != int(value)):
+        kind = "an integer" if integer else "a number"
+        raise ValueError(f"{name}: must be {kind} in [{lo:g}, {hi:g}], got {text!r}")
+    return int(value) if integer else value
+
+
+def _env(name: str, default: float | None, lo: float, hi: float, integer: bool = True):
+    return field(default_factory=lambda: env_number(name, default, lo, hi, integer))
+
+
 @dataclass
 class Settings:
+    """The service's configuration, from the environment (see the module docstring)."""
+
     data_dir: Path = field(
         default_factory=lambda: Path(os.environ.get("ROPEARM_DATA_DIR", "ropearm-data"))
     )
     token: str | None = field(default_factory=lambda: os.environ.get("ROPEARM_API_TOKEN") or None)
-    workers: int = field(
-        default_factory=lambda: int(os.environ.get("ROPEARM_WORKERS", os.cpu_count() or 1))
-    )
-    max_queue: int = field(default_factory=lambda: int(os.environ.get("ROPEARM_MAX_QUEUE", 64)))
-    max_steps: int = field(
-        default_factory=lambda: int(float(os.environ.get("ROPEARM_MAX_STEPS", 1e7)))
-    )
-    max_output_bytes: int = field(
-        default_factory=lambda: int(float(os.environ.get("ROPEARM_MAX_OUTPUT_BYTES", 2e8)))
-    )
-    max_wall_s: float = field(
-        default_factory=lambda: float(os.environ.get("ROPEARM_MAX_WALL_S", 3600))
-    )
-    max_sweep_tasks: int = field(
-        default_factory=lambda: int(float(os.environ.get("ROPEARM_MAX_SWEEP_TASKS", 10_000)))
-    )
-    sweep_workers: int | None = field(
-        default_factory=lambda: (
-            int(os.environ["ROPEARM_SWEEP_WORKERS"])
-            if os.environ.get("ROPEARM_SWEEP_WORKERS")
-            else None
-        )
-    )
-    snapshot_s: float = field(
-        default_factory=lambda: float(os.environ.get("ROPEARM_SNAPSHOT_S", 2.0))
-    )
-    max_body_bytes: int = field(
-        default_factory=lambda: int(float(os.environ.get("ROPEARM_MAX_BODY_BYTES", 2e6)))
-    )
+    workers: int = _env("ROPEARM_WORKERS", os.cpu_count() or 1, 1, 1024)
+    max_queue: int = _env("ROPEARM_MAX_QUEUE", 64, 1, 10**6)
+    max_steps: int = _env("ROPEARM_MAX_STEPS", 10**7, 1, 10**12)
+    max_output_bytes: int = _env("ROPEARM_MAX_OUTPUT_BYTES", 2 * 10**8, 1, 10**13)
+    max_wall_s: float = _env("ROPEARM_MAX_WALL_S", 3600.0, 0.001, 1e9, integer=False)
+    max_sweep_tasks: int = _env("ROPEARM_MAX_SWEEP_TASKS", 10_000, 1, 10**6)
+    sweep_workers: int | None = _env("ROPEARM_SWEEP_WORKERS", None, 1, 512)
+    snapshot_s: float = _env("ROPEARM_SNAPSHOT_S", 2.0, 0.0, 1e6, integer=False)
+    max_body_bytes: int = _env("ROPEARM_MAX_BODY_BYTES", 2 * 10**6, 1, 10**10)
 
 
 JOB_ID_PARAMETER = {

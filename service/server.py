@@ -45,7 +45,11 @@ def main(argv: list[str] | None = None) -> int:
     # still runs the viewer's shutdown below
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, _exit_cleanly)
-    app = create_app()
+    try:
+        app = create_app()
+    except ValueError as exc:  # a setting from the environment, named in the message
+        print(f"ropearm serve: error: {exc}", file=sys.stderr)
+        return 2
     viewer = None
     if not args.no_viewer:
         from ropearm.web import StoreJobSource, start_viewer

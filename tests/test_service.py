@@ -208,6 +208,23 @@ def test_a_running_job_writes_its_samples_so_far(tmp_path):
         assert sizes == sorted(sizes)
 
 
+@pytest.mark.parametrize(
+    ("name", "value"),
+    [("ROPEARM_WORKERS", "abc"), ("ROPEARM_MAX_QUEUE", "0"), ("ROPEARM_SNAPSHOT_S", "nan")],
+)
+def test_a_bad_setting_refuses_to_start_naming_the_variable(tmp_path, name, value):
+    env = dict(os.environ, ROPEARM_DATA_DIR=str(tmp_path), **{name: value})
+    proc = subprocess.run(
+        [sys.executable, "-m", "ropearm.service", "--no-viewer", "--port", str(free_port())],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert proc.returncode == 2
+    assert proc.stderr.startswith(f"ropearm serve: error: {name}: must be"), proc.stderr
+
+
 @pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])
 def test_serve_runs_the_viewer_beside_the_api_and_stops_cleanly(tmp_path, sig):
     """`ropearm serve`: the viewer's page on its own loopback port (tests/test_web.py
