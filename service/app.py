@@ -42,6 +42,7 @@ from .jobs import (
     JobList,
     JobView,
     SimulationSpec,
+    Status,
     build_model,
     check_simulation,
     description_of,
@@ -290,15 +291,30 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         }
         return {c: {"description": texts[c]} for c in (400, 401, 413, 422, *extra)}
 
+    def submitted(view_model, kind: str) -> dict:
+        """The documented answers of a submission route."""
+        existing = {"description": f"the existing {kind} of this Idempotency-Key"}
+        return {200: {**existing, "model": view_model}, **codes(409, 429)}
+
+    def listing(kind: str, status, offset: int, limit: int, request: Request) -> dict:
+        jobs, total = store.list(status, offset, limit, kind=kind)
+        items = [VIEWS[kind](j, request) for j in jobs]
+        return {"total": total, "offset": offset, "limit": limit, "items": items}
+
+    def cancelled(kind: str, job_id: str, request: Request) -> dict:
+        """Cancel a queued or running job of ``kind`` (409 otherwise); its view after."""
+        job = _job(job_id, kind)
+        if job["status"] not in ("queued", "running"):
+            raise HTTPException(409, f"{kind} is {job['status']}, nothing to cancel")
+        executor.cancel(job_id)
+        return VIEWS[kind](_job(job_id, kind), request)
+
     @app.post(
         "/v1/simulations",
         status_code=202,
         tags=["simulations"],
         response_model=JobView,
-        responses={
-            200: {"description": "the existing job of this Idempotency-Key", "model": JobView},
-            **codes(429),
-        },
+        responses=submitted(JobView, "simulation"),
     )
     def submit(
         spec: SimulationSpec,
@@ -328,24 +344,18 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     @app.get("/v1/simulations", tags=["simulations"], response_model=JobList, responses=codes())
     def list_simulations(
         request: Request,
-        status: Literal["queued", "running", "succeeded", "failed", "cancelled"] | None = None,
+        status: Status | None = None,
         offset: int = Query(0, ge=0, le=10**9),
         limit: int = Query(50, ge=1, le=500),
     ):
-        jobs, total = store.list(status, offset, limit)
-        return {
-            "total": total,
-            "offset": offset,
-            "limit": limit,
-            "items": [job_view(j, request) for j in jobs],
-        }
+        return listing("simulation", status, offset, limit, request)
 
-    def _job(job_id: str, kind: str = "simulation") -> dict:
+    def _job(job_id: str, kind: str = "simulation", with_spec: bool = False) -> dict:
         try:
             uuid.UUID(job_id)
         except ValueError:
             raise HTTPException(404, f"no such {kind} job") from None
-        job = store.get(job_id)
+        job = store.get(job_id, with_spec=with_spec)
         if job is None or job["kind"] != kind:
             raise HTTPException(404, f"no such {kind} job")
         return job
@@ -370,11 +380,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         responses=codes(404, 409),
     )
     def cancel(job_id: str, request: Request) -> dict:
-        job = _job(job_id)
-        if job["status"] not in ("queued", "running"):
-            raise HTTPException(409, f"job is {job['status']}, nothing to cancel")
-        executor.cancel(job_id)
-        return job_view(_job(job_id), request)
+        return cancelled("simulation", job_id, request)
 
     @app.get(
         "/v1/simulations/{job_id}/result",
@@ -458,10 +464,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         status_code=202,
         tags=["sweeps"],
         response_model=SweepView,
-        responses={
-            200: {"description": "the existing sweep of this Idempotency-Key", "model": SweepView},
-            **codes(409, 429),
-        },
+        responses=submitted(SweepView, "sweep"),
     )
     def submit_sweep(
         body: SweepBody,
@@ -476,13 +479,11 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     @app.get("/v1/sweeps", tags=["sweeps"], response_model=SweepList, responses=codes())
     def list_sweeps(
         request: Request,
-        status: Literal["queued", "running", "succeeded", "failed", "cancelled"] | None = None,
+        status: Status | None = None,
         offset: int = Query(0, ge=0, le=10**9),
         limit: int = Query(50, ge=1, le=500),
     ):
-        jobs, total = store.list(status, offset, limit, kind="sweep")
-        items = [sweep_view(j, request) for j in jobs]
-        return {"total": total, "offset": offset, "limit": limit, "items": items}
+        return listing("sweep", status, offset, limit, request)
 
     @app.get("/v1/sweeps/{job_id}", tags=["sweeps"], response_model=SweepView, responses=codes(404))
     def get_sweep(job_id: str, request: Request) -> dict:
@@ -496,11 +497,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     )
     def cancel_sweep(job_id: str, request: Request) -> dict:
         """Stops the sweep and its local Dask workers; the rows done so far stay readable."""
-        job = _job(job_id, "sweep")
-        if job["status"] not in ("queued", "running"):
-            raise HTTPException(409, f"sweep is {job['status']}, nothing to cancel")
-        executor.cancel(job_id)
-        return sweep_view(_job(job_id, "sweep"), request)
+        return cancelled("sweep", job_id, request)
 
     @app.get(
         "/v1/sweeps/{job_id}/result",
@@ -527,7 +524,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         from ropearm.sweep import load_spec
         from ropearm.sweep.table import Journal, table_rows
 
-        job = _job(job_id, "sweep")
+        job = _job(job_id, "sweep", with_spec=True)
         out = sweep_dir(settings.data_dir, job_id)
         if format is None:
             accept = request.headers.get("accept", "")

@@ -61,12 +61,15 @@ class AnalysisSpec(BaseModel):
     measure: StrictBool = False
 
 
+Status = Literal["queued", "running", "succeeded", "failed", "cancelled"]
+
+
 class JobView(BaseModel):
     """A job's status as the API reports it. Times are Unix seconds (UTC)."""
 
     id: str = Field(description="random UUID of the job")
     kind: Literal["simulation"] = "simulation"
-    status: Literal["queued", "running", "succeeded", "failed", "cancelled"]
+    status: Status
     progress: float = Field(ge=0.0, le=1.0, description="fraction of the simulated time done")
     sim_time_s: float | None = Field(None, description="simulated time reached (s)")
     t_end_s: float | None = Field(None, description="simulated time requested (s)")

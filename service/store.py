@@ -39,6 +39,11 @@ CREATE TABLE IF NOT EXISTS jobs (
 );
 CREATE INDEX IF NOT EXISTS jobs_status ON jobs(status, created);
 """
+# every column but the spec: what status views and lists read
+VIEW_COLUMNS = (
+    "id, kind, status, idempotency_key, created, started, finished, progress, sim_time, "
+    "t_end, error, summary"
+)
 
 
 class JobStore:
@@ -86,11 +91,14 @@ class JobStore:
                     "SELECT * FROM jobs WHERE idempotency_key = ?", (idempotency_key,)
                 ).fetchone()
                 return self._row(row), False
-            return self.get(job_id), True
+            return self.get(job_id, with_spec=True), True
 
-    def get(self, job_id: str) -> dict | None:
+    def get(self, job_id: str, *, with_spec: bool = False) -> dict | None:
+        """A job's row; its ``spec`` (which may hold a whole model description) only when
+        asked, since status polls never need it."""
+        cols = "*" if with_spec else VIEW_COLUMNS
         with self._connect() as db:
-            row = db.execute("SELECT * FROM jobs WHERE id = ?", (job_id,)).fetchone()
+            row = db.execute(f"SELECT {cols} FROM jobs WHERE id = ?", (job_id,)).fetchone()
         return self._row(row) if row else None
 
     def list(
@@ -103,10 +111,10 @@ class JobStore:
         with self._connect() as db:
             total = db.execute(f"SELECT COUNT(*) FROM jobs {where}", args).fetchone()[0]
             rows = db.execute(
-                f"SELECT * FROM jobs {where} ORDER BY created DESC LIMIT ? OFFSET ?",
+                f"SELECT {VIEW_COLUMNS} FROM jobs {where} ORDER BY created DESC LIMIT ? OFFSET ?",
                 [*args, limit, offset],
             ).fetchall()
-        return [self._row(r) for r in rows], total
+        return [self._row(r) for r in rows], total  # without their specs
 
     def count(self, status: str) -> int:
         with self._connect() as db:
@@ -190,6 +198,7 @@ class JobStore:
     @staticmethod
     def _row(row: sqlite3.Row) -> dict:
         d = dict(row)
-        d["spec"] = json.loads(d["spec"])
+        if "spec" in d:
+            d["spec"] = json.loads(d["spec"])
         d["summary"] = json.loads(d["summary"]) if d["summary"] else None
         return d

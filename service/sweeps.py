@@ -17,6 +17,8 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
+from .jobs import Status
+
 
 class SweepBody(BaseModel):
     """A sweep: a base job, the parameters to vary and the figures to collect."""
@@ -54,7 +56,7 @@ class SweepView(BaseModel):
 
     id: str = Field(description="random UUID of the sweep")
     kind: Literal["sweep"] = "sweep"
-    status: Literal["queued", "running", "succeeded", "failed", "cancelled"]
+    status: Status
     progress: float = Field(ge=0.0, le=1.0, description="fraction of the tasks done")
     tasks_done: int = Field(ge=0, description="tasks with a row in the table")
     tasks_total: int = Field(ge=0, description="tasks of the sweep")
