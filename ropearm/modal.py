@@ -13,8 +13,6 @@ no finite differences); the tests check it against Pinocchio's CRBA.
 
 from __future__ import annotations
 
-import os
-import tempfile
 import threading
 from dataclasses import dataclass, field
 
@@ -26,6 +24,7 @@ from .compiled import Model
 from .dynamics.algorithms import crba
 from .dynamics.symbolic import constraint_matrix, group_matrix
 from .dynamics.topology import Topology
+from .fileio import atomic_write
 
 ZERO_FREQUENCY_HZ = 1e-6
 
@@ -76,10 +75,7 @@ def analysis_functions(model: Model, exact: bool = False) -> dict[str, ca.Functi
             if not exact:
                 folder.mkdir(exist_ok=True)
                 for n, f in files.items():
-                    fd, tmp = tempfile.mkstemp(dir=folder, suffix=".tmp")
-                    os.close(fd)
-                    funcs[n].save(tmp)
-                    os.replace(tmp, f)
+                    atomic_write(f, funcs[n].save)
         _FUNCTIONS[key] = funcs
         return funcs
 

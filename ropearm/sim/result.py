@@ -4,8 +4,6 @@ from __future__ import annotations
 
 import csv
 import json
-import os
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -14,6 +12,7 @@ import numpy as np
 
 from ..dynamics.layout import Layout
 from ..dynamics.topology import Topology
+from ..fileio import atomic_write
 from ..model.description import ModelDescription
 
 
@@ -148,9 +147,8 @@ class SimulationResult:
             diverged=self.diverged,
             message=self.message,
         )
-        fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=".npz", dir=path.parent or ".")
-        os.close(fd)
-        try:
+
+        def write(tmp: str) -> None:
             with open(tmp, "wb") as fh:
                 np.savez_compressed(
                     fh,
@@ -159,11 +157,8 @@ class SimulationResult:
                     outputs=self.outputs,
                     metadata=np.array(json.dumps(meta)),
                 )
-            os.replace(tmp, path)
-        except BaseException:
-            Path(tmp).unlink(missing_ok=True)
-            raise
-        return path
+
+        return atomic_write(path, write)
 
     @classmethod
     def load(cls, path: str | Path) -> SimulationResult:

@@ -33,6 +33,8 @@ from pathlib import Path
 from typing import Any
 
 from .. import __version__
+from ..fileio import atomic_write
+from ..sim.result import json_safe
 from . import table as tb
 from .spec import STATUSES, SweepSpec, Task, load_spec
 from .tasks import encode_base, model_options, run_batch, worker_info
@@ -563,7 +565,7 @@ def _write_spec(out: Path, spec: SweepSpec) -> None:
         "task_ids": [t.task_id for t in spec.tasks],
     }
     text = json.dumps(meta, separators=(",", ":"))  # the C encoder: fast for big models
-    tb._atomic(out / tb.SPEC, lambda tmp: Path(tmp).write_text(text))
+    atomic_write(out / tb.SPEC, lambda tmp: Path(tmp).write_text(text))
 
 
 def _write_tables(out, spec, rows, engine, resumed, t0, executor, stats) -> SweepResult:
@@ -590,6 +592,6 @@ def _write_tables(out, spec, rows, engine, resumed, t0, executor, stats) -> Swee
         executor=executor,
         workers=stats,
     )
-    text = json.dumps(tb._json_safe(result.to_dict()), indent=1)
-    tb._atomic(out / tb.SUMMARY, lambda tmp: Path(tmp).write_text(text))
+    text = json.dumps(json_safe(result.to_dict()), indent=1)
+    atomic_write(out / tb.SUMMARY, lambda tmp: Path(tmp).write_text(text))
     return result

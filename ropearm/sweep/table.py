@@ -14,26 +14,18 @@ import csv
 import json
 import math
 import os
-import tempfile
 from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import Any
+
+from ..fileio import atomic_write
+from ..sim.result import json_safe
 
 JOURNAL = "journal.jsonl"
 TABLE_CSV = "table.csv"
 TABLE_PARQUET = "table.parquet"
 SPEC = "spec.json"
 SUMMARY = "summary.json"
-
-
-def _json_safe(obj: Any) -> Any:
-    if isinstance(obj, float):
-        return obj if math.isfinite(obj) else None
-    if isinstance(obj, dict):
-        return {k: _json_safe(v) for k, v in obj.items()}
-    if isinstance(obj, list | tuple):
-        return [_json_safe(v) for v in obj]
-    return obj
 
 
 class Journal:
@@ -82,7 +74,7 @@ class Journal:
         """Write rows, flush and fsync (one fsync per call)."""
         assert self._fh is not None, "journal not open"
         data = b"".join(
-            json.dumps(_json_safe(r), separators=(",", ":")).encode() + b"\n" for r in rows
+            json.dumps(json_safe(r), separators=(",", ":")).encode() + b"\n" for r in rows
         )
         if data:
             self._fh.write(data)
@@ -131,20 +123,6 @@ def table_rows(spec, done: dict[str, dict]) -> list[dict]:
     return rows
 
 
-def _atomic(path: Path, write) -> Path:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    os.close(fd)
-    try:
-        write(tmp)
-        with open(tmp, "rb") as fh:
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
-
-
 def _csv_value(v: Any) -> str:
     if v is None:
         return ""
@@ -165,7 +143,7 @@ def write_csv(path: str | Path, columns: Sequence[str], rows: Sequence[dict]) ->
             for r in rows:
                 w.writerow([_csv_value(r.get(c)) for c in columns])
 
-    return _atomic(Path(path), write)
+    return atomic_write(path, write)
 
 
 def have_pyarrow() -> bool:
@@ -194,7 +172,7 @@ def write_parquet(
         arrays.append(pa.array(vals, type=arrow[kind]))
     table = pa.Table.from_arrays(arrays, names=list(columns))
 
-    return _atomic(Path(path), lambda tmp: pq.write_table(table, tmp))
+    return atomic_write(path, lambda tmp: pq.write_table(table, tmp))
 
 
 def read_table(path: str | Path) -> list[dict]:
