@@ -100,6 +100,13 @@ JOB_ID_PARAMETER = {
 }
 
 
+def negotiated(request: Request, media: dict[str, str]) -> str:
+    """The result format named by the first of ``media`` (media type -> format) that the
+    ``Accept`` header mentions; JSON otherwise."""
+    accept = request.headers.get("accept", "")
+    return next((fmt for kind, fmt in media.items() if kind in accept), "json")
+
+
 def _error(status: int, field_: str, message: str) -> JSONResponse:
     return JSONResponse(
         status_code=status,
@@ -404,12 +411,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         if job["status"] not in ("succeeded", "failed") or not path.is_file():
             raise HTTPException(409, f"job is {job['status']}; no result")
         if format is None:
-            accept = request.headers.get("accept", "")
-            format = (
-                "csv"
-                if "text/csv" in accept
-                else ("npz" if "application/octet-stream" in accept else "json")
-            )
+            format = negotiated(request, {"text/csv": "csv", "application/octet-stream": "npz"})
         if format == "npz" and decimation == 1:
             return FileResponse(
                 path, media_type="application/octet-stream", filename=f"{job_id}.npz"
@@ -527,8 +529,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         job = _job(job_id, "sweep", with_spec=True)
         out = sweep_dir(settings.data_dir, job_id)
         if format is None:
-            accept = request.headers.get("accept", "")
-            format = "csv" if "text/csv" in accept else "parquet" if "parquet" in accept else "json"
+            format = negotiated(request, {"text/csv": "csv", "parquet": "parquet"})
         if format == "json" and job["status"] != "queued":
             spec = load_spec(job["spec"], task_limit=settings.max_sweep_tasks)
             rows = table_rows(spec, Journal(out / "journal.jsonl").read())

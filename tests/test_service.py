@@ -398,6 +398,12 @@ def test_sweep_job_gives_the_table_of_the_library_run(tmp_path):
         rows = client.get(f"/v1/sweeps/{job['id']}/result").json()["rows"]
         text = client.get(f"/v1/sweeps/{job['id']}/result", params={"format": "csv"}).text
         assert len(text.strip().splitlines()) == 1 + 6
+        parquet = client.get(
+            f"/v1/sweeps/{job['id']}/result", headers={"Accept": "application/vnd.apache.parquet"}
+        )
+        import pyarrow.parquet as pq
+
+        assert pq.read_table(io.BytesIO(parquet.content)).num_rows == 6
         listed = client.get("/v1/sweeps").json()
         assert [s["id"] for s in listed["items"]] == [job["id"]]
     ref = run_sweep(SWEEP, tmp_path / "serial", scheduler="serial").rows()
