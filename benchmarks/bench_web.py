@@ -67,15 +67,18 @@ def bench_server_scope(run) -> tuple[list[float], list[float]]:
 
 
 def bench_browser(path: Path) -> tuple[list[float], float] | None:
+    """Frame updates with a headless Chromium tab connected; None without playwright,
+    Debian's chromium or the DejaVu font (packages ``chromium``, ``fonts-dejavu-core``)."""
     try:
         from playwright.sync_api import sync_playwright
     except ImportError:
         return None
-    if not Path("/usr/bin/chromium").exists():
-        return None
     sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
-    from helpers_browser import launch, wait_for, wait_rendered
+    from helpers_browser import CHROMIUM, FONT, launch, wait_for, wait_rendered
     from ropearm.web import start_viewer
+
+    if not (Path(CHROMIUM).exists() and Path(FONT).exists()):
+        return None
 
     with start_viewer(path, port=0) as handle, sync_playwright() as p:
         browser = launch(p)
@@ -139,7 +142,10 @@ def main() -> None:
         print(f"frame update, no browser, every plot every frame: {stats(forced)}")
         with_browser = bench_browser(path)
         if with_browser is None:
-            print("frame update with a browser: skipped (no playwright or /usr/bin/chromium)")
+            print(
+                "frame update with a browser: skipped (no playwright, /usr/bin/chromium or "
+                "fonts-dejavu-core)"
+            )
             median = float(np.median(throttled))
         else:
             ms, rate = with_browser

@@ -88,6 +88,7 @@ class StabilityResult:
             out["measured_over_predicted"] = self.measured_dt_max_s / self.predicted_dt_max_s
         if self.bisection is not None:
             out["bisection"] = self.bisection
+            out["bisection_runs"] = len(self.bisection)
         out.update(self.extra or {})
         return out
 
@@ -117,6 +118,12 @@ def is_stable(model: Model, dt: float, method: str, t_end: float, x0=None) -> bo
     )
 
 
+class NoStepBound(ValueError):
+    """The bisection found no bound where the vibration analysis puts it: unstable at every
+    step down to ``guess / span`` (a rest state that is itself unstable, for example buckled
+    by the rope pretension), or stable at every step up to ``guess * span``."""
+
+
 def measured_step_bound(
     model: Model,
     method: str = "rk4",
@@ -125,23 +132,47 @@ def measured_step_bound(
     t_end: float = 1.0,
     rel_tol: float = 1e-3,
     x0=None,
+    span: float = 64.0,
+    max_steps: int | None = None,
 ) -> tuple[float, list]:
-    """The largest stable step by bisection on simulations of Numerical Example 1."""
+    """The largest stable step (s) by bisection on simulations of Numerical Example 1 (or
+    ``x0``), searched within ``[guess / span, guess * span]`` (:class:`NoStepBound`
+    outside it); also the log of the probes (``dt_s``, ``stable``). A probe of more than
+    ``max_steps`` steps is refused (ModelError naming ``t_end``)."""
+    from .model.errors import ModelError
+
     lo, hi = 0.5 * guess, 2.0 * guess
-    log = []
-    while not is_stable(model, lo, method, t_end, x0):
-        log.append({"dt_s": lo, "stable": False})
+    log: list[dict] = []
+
+    def stable(dt: float) -> bool:
+        if max_steps is not None and t_end / dt > max_steps:
+            raise ModelError(
+                "t_end",
+                f"a bisection run of {t_end:g} s at dt = {dt:.3g} s takes "
+                f"{t_end / dt:.3g} steps, over the limit of {max_steps} steps per run",
+            )
+        ok = is_stable(model, dt, method, t_end, x0)
+        log.append({"dt_s": dt, "stable": ok})
+        return ok
+
+    while not stable(lo):
         hi, lo = lo, 0.5 * lo
-    log.append({"dt_s": lo, "stable": True})
-    while is_stable(model, hi, method, t_end, x0):
-        log.append({"dt_s": hi, "stable": True})
+        if lo < guess / span:
+            raise NoStepBound(
+                f"no stable {method} step down to {hi:.3g} s ({span:g} x below the predicted "
+                f"bound {guess:.3g} s): the rest state is unstable (for example buckled by "
+                "the rope pretension)"
+            )
+    while stable(hi):
         lo, hi = hi, 2.0 * hi
-    log.append({"dt_s": hi, "stable": False})
+        if hi > guess * span:
+            raise NoStepBound(
+                f"every {method} step up to {lo:.3g} s ({span:g} x the predicted bound) is "
+                "stable: the bound is not where the vibration analysis puts it"
+            )
     while hi - lo > rel_tol * lo:
         mid = 0.5 * (lo + hi)
-        ok = is_stable(model, mid, method, t_end, x0)
-        log.append({"dt_s": mid, "stable": ok})
-        lo, hi = (mid, hi) if ok else (lo, mid)
+        lo, hi = (mid, hi) if stable(mid) else (lo, mid)
     return lo, log
 
 
@@ -152,8 +183,14 @@ def stability_analysis(
     measure: bool = False,
     variant: str = "elastic",
     t_end: float = 1.0,
+    rel_tol: float = 1e-3,
+    max_steps: int | None = None,
 ) -> StabilityResult:
-    """Predicted (and optionally measured) largest stable step of ``method`` for ``model``."""
+    """Predicted (and optionally measured) largest stable step of ``method`` for ``model``.
+
+    The measured bound bisects on runs of ``t_end`` seconds to ``rel_tol`` (relative); it
+    raises :class:`NoStepBound` when no bound lies within 64 x of the prediction; a run of
+    more than ``max_steps`` steps is refused."""
     from .modal import modal_analysis
 
     tab = tableau(method)
@@ -180,6 +217,42 @@ def stability_analysis(
                 "axis, every step amplifies the undamped modes"
             )
         res.measured_dt_max_s, res.bisection = measured_step_bound(
-            model, method, guess=pred, t_end=t_end
+            model, method, guess=pred, t_end=t_end, rel_tol=rel_tol, max_steps=max_steps
         )
     return res
+
+
+#: the automatic step is this fraction of the predicted stability bound
+AUTO_STEP_SAFETY = 0.9
+
+
+def auto_step(model: Model, method: str = "rk4", *, grid_s: float | None = None) -> float:
+    """The automatic fixed step (s) of ``model``: the one rule behind ``dt = "auto"`` in
+    every front end (CLI, service, sweeps) and the FMU's default internal step.
+
+    It is ``AUTO_STEP_SAFETY`` (0.9) times the predicted stability bound
+    ``beta / (2 pi f_max)`` of ``method`` (an explicit tableau; the implicit method takes
+    the RK4 bound, where it is accurate) for the model's variant: the elastic spectrum for
+    ``elastic``; the exactly constrained rigid-connecting spectrum (reduced to group
+    coordinates) for ``rigid-connecting`` and for ``rigid`` (which has no rope stiffness
+    left: the bound is then conservative). With ``grid_s``, the largest ``grid_s / n``
+    (n = 1, 2, ...) at or below it, so that the steps land on a grid of ``grid_s`` seconds.
+    """
+    tab_name = method if method in ("euler", "rk2", "rk3", "rk4") else "rk4"
+    elastic = model if model.variant == "elastic" else model.with_variant("elastic")
+    if model.variant == "elastic":
+        res = stability_analysis(elastic, tab_name)
+        bound = res.predicted_dt_max_s
+    else:
+        res = stability_analysis(elastic, tab_name, variant="rigid-connecting")
+        bound = res.extra["reduced_predicted_dt_max_s"]
+    if not (bound > 0.0 and math.isfinite(bound)):
+        raise ValueError(
+            f"dt: {method} has no stability interval on the imaginary axis, so there is no "
+            "automatic step; give dt in seconds"
+        )
+    step = AUTO_STEP_SAFETY * bound
+    if grid_s is not None:
+        n = max(1, math.ceil(grid_s / step - 1e-12))
+        step = grid_s / n
+    return step

@@ -2,8 +2,9 @@
 ``ropearm serve [--host 127.0.0.1] [--port 8000] [--viewer-port 8080 | --no-viewer]``.
 
 Binds to 127.0.0.1 unless told otherwise, and refuses a non-loopback address without a
-bearer token (``ROPEARM_API_TOKEN``). The viewer has no authentication of its own, so it
-stays on 127.0.0.1 whatever address the API binds.
+bearer token (``ROPEARM_API_TOKEN``). The viewer stays on 127.0.0.1 whatever address the API
+binds, behind the same token (its URL, printed at start, carries it once; see
+``ropearm.web.guard``), with Host and Origin checked on every request.
 """
 
 from __future__ import annotations
@@ -36,6 +37,9 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     if args.data_dir:
         os.environ["ROPEARM_DATA_DIR"] = args.data_dir
+    if not is_loopback(args.host):  # the API answers to the name it is bound to
+        names = os.environ.get("ROPEARM_ALLOWED_HOSTS", "")
+        os.environ["ROPEARM_ALLOWED_HOSTS"] = ",".join(filter(None, [names, args.host]))
     import uvicorn
 
     from .app import create_app
@@ -52,11 +56,16 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     viewer = None
     if not args.no_viewer:
-        from ropearm.web import StoreJobSource, start_viewer
+        from ropearm.web import start_viewer
+
+        from .viewer_source import viewer_source
 
         try:
             viewer = start_viewer(
-                StoreJobSource(app.state.store), host="127.0.0.1", port=args.viewer_port
+                viewer_source(app.state.store),
+                host="127.0.0.1",
+                port=args.viewer_port,
+                token=app.state.settings.api_token,
             )
         except ValueError as exc:  # names host or port
             print(f"ropearm serve: error: --viewer-{exc}", file=sys.stderr)

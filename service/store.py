@@ -21,6 +21,8 @@ from typing import Any
 from ropearm.sim.result import json_safe
 
 STATUSES = ("queued", "running", "succeeded", "failed", "cancelled")
+#: kinds whose request waits for the job: they run before queued simulations and sweeps
+WAITED_KINDS = ("modal", "stability", "fmu")
 SCHEMA = """
 CREATE TABLE IF NOT EXISTS jobs (
     id TEXT PRIMARY KEY,
@@ -35,14 +37,17 @@ CREATE TABLE IF NOT EXISTS jobs (
     sim_time REAL NOT NULL DEFAULT 0,
     t_end REAL NOT NULL DEFAULT 0,
     error TEXT,
-    summary TEXT
+    summary TEXT,
+    label TEXT NOT NULL DEFAULT ''
 );
 CREATE INDEX IF NOT EXISTS jobs_status ON jobs(status, created);
 """
+#: columns added after the first release, for databases made before them
+MIGRATIONS = {"label": "ALTER TABLE jobs ADD COLUMN label TEXT NOT NULL DEFAULT ''"}
 # every column but the spec: what status views and lists read
 VIEW_COLUMNS = (
     "id, kind, status, idempotency_key, created, started, finished, progress, sim_time, "
-    "t_end, error, summary"
+    "t_end, error, summary, label"
 )
 
 
@@ -55,6 +60,10 @@ class JobStore:
         self.path = self.data_dir / "jobs.sqlite"
         with self._connect() as db:
             db.executescript(SCHEMA)
+            have = {r[1] for r in db.execute("PRAGMA table_info(jobs)")}
+            for column, statement in MIGRATIONS.items():
+                if column not in have:
+                    db.execute(statement)
 
     def _connect(self) -> sqlite3.Connection:
         """One connection per thread (autocommit: every statement is its own transaction)."""
@@ -69,9 +78,15 @@ class JobStore:
 
     # ------------------------------------------------------------------ jobs
     def create(
-        self, kind: str, spec: dict, t_end: float, idempotency_key: str | None = None
+        self,
+        kind: str,
+        spec: dict,
+        t_end: float,
+        idempotency_key: str | None = None,
+        label: str = "",
     ) -> tuple[dict, bool]:
-        """A new queued job, or the existing one with the same idempotency key."""
+        """A new queued job, or the existing one with the same idempotency key. ``label``
+        is a short human description (model, variant, main setting) for job lists."""
         with self._connect() as db:
             if idempotency_key:
                 row = db.execute(
@@ -83,8 +98,8 @@ class JobStore:
             try:
                 db.execute(
                     "INSERT INTO jobs (id, kind, status, spec, idempotency_key, "
-                    "created, t_end) VALUES (?, ?, 'queued', ?, ?, ?, ?)",
-                    (job_id, kind, json.dumps(spec), idempotency_key, time.time(), t_end),
+                    "created, t_end, label) VALUES (?, ?, 'queued', ?, ?, ?, ?, ?)",
+                    (job_id, kind, json.dumps(spec), idempotency_key, time.time(), t_end, label),
                 )
             except sqlite3.IntegrityError:  # the same key submitted concurrently
                 row = db.execute(
@@ -100,6 +115,14 @@ class JobStore:
         with self._connect() as db:
             row = db.execute(f"SELECT {cols} FROM jobs WHERE id = ?", (job_id,)).fetchone()
         return self._row(row) if row else None
+
+    def release_key(self, idempotency_key: str) -> None:
+        """Forget an idempotency key (its job stays), so that the key names a new job."""
+        with self._connect() as db:
+            db.execute(
+                "UPDATE jobs SET idempotency_key = NULL WHERE idempotency_key = ?",
+                (idempotency_key,),
+            )
 
     def list(
         self, status: str | None, offset: int, limit: int, kind: str = "simulation"
@@ -121,9 +144,13 @@ class JobStore:
             return db.execute("SELECT COUNT(*) FROM jobs WHERE status = ?", (status,)).fetchone()[0]
 
     def next_queued(self) -> dict | None:
+        """The next job to run: the oldest queued one of the kinds a client waits for
+        (analyses, FMU builds), else the oldest queued job."""
+        waited = ",".join(f"'{k}'" for k in WAITED_KINDS)
         with self._connect() as db:
             row = db.execute(
-                "SELECT * FROM jobs WHERE status = 'queued' ORDER BY created LIMIT 1"
+                "SELECT * FROM jobs WHERE status = 'queued' "
+                f"ORDER BY kind IN ({waited}) DESC, created LIMIT 1"
             ).fetchone()
         return self._row(row) if row else None
 
@@ -190,6 +217,10 @@ class JobStore:
 
     def result_path(self, job_id: str) -> Path:
         return self.results / f"{job_id}.npz"
+
+    def output_path(self, job_id: str, suffix: str) -> Path:
+        """Where a job process writes an analysis (``.json``) or an FMU (``.fmu``)."""
+        return self.results / f"{job_id}{suffix}"
 
     def partial_path(self, job_id: str) -> Path:
         """The samples so far of a running job (rewritten atomically every few seconds)."""

@@ -29,11 +29,6 @@ def _die_with_parent(parent: int) -> None:
 def main(job_id: str, kind: str, spec: dict, data_dir: str, limits: dict, parent: int) -> None:
     os.setsid()
     _die_with_parent(parent)
-    if kind == "sweep":
-        from .sweeps import run_sweep_job
+    from .runner import run_job
 
-        run_sweep_job(job_id, spec, data_dir, limits)
-    else:
-        from .jobs import run_simulation
-
-        run_simulation(job_id, spec, data_dir, limits)
+    run_job(job_id, kind, spec, data_dir, limits)

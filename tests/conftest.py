@@ -1,6 +1,20 @@
-"""Shared fixtures: compiled models (built once per session, cached on disk across runs)."""
+"""Shared fixtures: compiled models (built once per session).
+
+The suite compiles into a cache of its own, never the user's: a new temporary directory per
+test session (shared by every test and subprocess of the session through
+``ROPEARM_CACHE_DIR``), or ``ROPEARM_TEST_CACHE_DIR`` when that is set (to keep compiled
+models across runs while developing).
+"""
 
 from __future__ import annotations
+
+import os
+import tempfile
+
+if "ROPEARM_TEST_CACHE_DIR" in os.environ:
+    os.environ["ROPEARM_CACHE_DIR"] = os.environ["ROPEARM_TEST_CACHE_DIR"]
+else:
+    os.environ["ROPEARM_CACHE_DIR"] = tempfile.mkdtemp(prefix="ropearm-test-cache-")
 
 import numpy as np
 import pytest

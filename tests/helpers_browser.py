@@ -1,9 +1,17 @@
 """Headless Chromium (Debian's, never a downloaded one) driven by Playwright, and image checks
-on its screenshots, for the viewer tests."""
+on its screenshots, for the viewer tests.
+
+Chromium is optional on a developer's machine: :func:`require_browser` (called by every test
+that starts it) skips the test with one line naming the Debian package, or fails it when
+``ROPEARM_REQUIRE_SYSTEM=1`` (CI), see ``helpers_system.py``. The same goes for a font:
+Chromium exits at once on a machine without any (``apt-get install --no-install-recommends
+chromium`` brings none), so the tests need Debian's ``fonts-dejavu-core``, which CI installs.
+"""
 
 from __future__ import annotations
 
 import io
+import os
 import socket
 import time
 import urllib.request
@@ -11,8 +19,14 @@ from collections.abc import Callable
 from urllib.parse import urlparse
 
 import numpy as np
+import pytest
+from helpers_system import STRICT_ENV, require_program, strict
 
 CHROMIUM = "/usr/bin/chromium"
+CHROMIUM_PACKAGE = "chromium"
+FONT = "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf"
+FONT_PACKAGE = "fonts-dejavu-core"
+BROWSER_TESTS = "the viewer's browser tests"
 CHROMIUM_ARGS = [
     "--headless=new",
     "--no-sandbox",
@@ -28,14 +42,37 @@ VIEWPORT = {"width": 1280, "height": 800}
 
 
 def free_port() -> int:
+    """A port of 127.0.0.1 free right now (prefer port 0 where the server reports its port)."""
     with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
         s.bind(("127.0.0.1", 0))
         return int(s.getsockname()[1])
 
 
+def require_font() -> str:
+    """The path of the DejaVu Sans font; else skip the calling test with one line naming the
+    Debian package (a failure when ``ROPEARM_REQUIRE_SYSTEM`` is set), like
+    :func:`helpers_system.require_program`."""
+    if os.path.isfile(FONT):
+        return FONT
+    text = f"{BROWSER_TESTS} needs {FONT}: install the Debian package {FONT_PACKAGE!r}"
+    if strict():
+        pytest.fail(f"{text}; {STRICT_ENV} is set, so this is a failure, not a skip")
+    pytest.skip(text)
+
+
+def require_browser() -> str:
+    """The path of Debian's Chromium, with a font to start; else skip (or, in CI, fail) the
+    calling test with one line naming the missing Debian package."""
+    path = require_program(CHROMIUM, CHROMIUM_PACKAGE, BROWSER_TESTS)
+    require_font()
+    return path
+
+
 def launch(playwright):
-    """Debian's chromium, headless, WebGL in software (SwiftShader)."""
-    return playwright.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
+    """Debian's chromium, headless, WebGL in software (SwiftShader); skips the test (see
+    :func:`require_browser`) on a machine without it."""
+    path = require_browser()
+    return playwright.chromium.launch(executable_path=path, args=CHROMIUM_ARGS)
 
 
 class OfflineGuard:

@@ -16,6 +16,7 @@ from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, fmi2Terminated
 from fmpy.fmi3 import FMU3Slave
 from fmpy.validation import validate_fmu
+from helpers_system import require_program
 
 import ropearm
 from ropearm.fmu import build_fmu
@@ -92,21 +93,24 @@ def test_fmus_validate(paper_fmus):
 
 
 def test_fmu_contents_and_exports(small_fmus, tmp_path):
+    nm = require_program("nm", "binutils", "the FMU export check")
+    readelf = require_program("readelf", "binutils", "the FMU dependency check")
     for fmi, platform in ((2, "linux64"), (3, "x86_64-linux")):
         with zipfile.ZipFile(small_fmus[fmi]) as z:
             names = z.namelist()
             z.extractall(tmp_path / str(fmi))
         binary = tmp_path / str(fmi) / "binaries" / platform / "ropearm_small_elastic.so"
         assert f"binaries/{platform}/ropearm_small_elastic.so" in names
-        assert "sources/ra_fmu.c" in names
+        headers = {"sources/ra_fmu.c", "sources/ropearm_loop.h", "sources/ra_fmu_kinds.h"}
+        assert headers <= set(names)
         assert (fmi == 3) == ("sources/buildDescription.xml" in names)
         syms = subprocess.run(
-            ["nm", "-D", "--defined-only", str(binary)], capture_output=True, text=True, check=True
+            [nm, "-D", "--defined-only", str(binary)], capture_output=True, text=True, check=True
         ).stdout.split("\n")
         exported = [line.split()[-1] for line in syms if line.strip()]
         assert exported and all(s.startswith(f"fmi{fmi}") for s in exported), exported
         dyn = subprocess.run(
-            ["readelf", "-d", str(binary)], capture_output=True, text=True, check=True
+            [readelf, "-d", str(binary)], capture_output=True, text=True, check=True
         ).stdout
         needed = {line.split("[")[1].rstrip("]") for line in dyn.splitlines() if "NEEDED" in line}
         assert needed <= {"libc.so.6", "libm.so.6", "libpthread.so.0"}
@@ -309,8 +313,7 @@ DRIVER = Path(__file__).with_name("fmu_valgrind_driver.c")
 
 
 def test_valgrind_short_run(small_fmus, tmp_path):
-    if shutil.which("valgrind") is None:
-        pytest.skip("valgrind is not installed (the CI script installs it)")
+    valgrind = require_program("valgrind", "valgrind", "the FMU memory check")
     from ropearm.fmu.build import fmi_headers
 
     d = tmp_path / "u"
@@ -335,7 +338,7 @@ def test_valgrind_short_run(small_fmus, tmp_path):
     so = d / "binaries" / "linux64" / f"{md.coSimulation.modelIdentifier}.so"
     proc = subprocess.run(
         [
-            "valgrind",
+            valgrind,
             "--error-exitcode=9",
             "--leak-check=full",
             "--errors-for-leak-kinds=definite",

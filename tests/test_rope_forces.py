@@ -12,8 +12,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from ropearm.dynamics.layout import parameter_layout
 from ropearm.dynamics.rotations import quat_to_matrix
+from ropearm.dynamics.topology import Topology
 from ropearm.modal import mass_matrix
+from ropearm.model.description import ElasticityLaw
 
 H = 1e-6
 
@@ -56,7 +59,8 @@ def energy(model, x, u) -> float:
 def test_generalized_force_is_minus_energy_gradient(small_model, law):
     desc = small_model.description.replace_values({"driving_ropes[*].law": law})
     model = small_model.with_description(desc)
-    assert model.built is small_model.built  # a parameter change never rebuilds
+    # the law is part of the topology: the preset's paper law reuses the library, Hooke's not
+    assert (model.built is small_model.built) == (law == "paper")
     top = model.topology
     rng = np.random.default_rng(3)
     u = np.zeros(model.nu)
@@ -84,3 +88,21 @@ def test_generalized_force_is_minus_energy_gradient(small_model, law):
         assert scale > 1.0
         assert np.max(np.abs(q_dyn - q_fd)) <= 1e-6 * scale
         assert np.max(np.abs(q_dyn[:6])) <= 1e-6 * scale  # internal forces only
+
+
+def test_law_is_part_of_the_topology(small_model):
+    """Every rope's law is in the topology (its digest is the cache key), not a parameter."""
+    desc = small_model.description
+    top = Topology.of(desc)
+    assert top.laws == (ElasticityLaw.PAPER,) * top.n_ropes
+    hooke = Topology.of(desc.replace_values({"driving_ropes[0].law": "hooke"}))
+    assert hooke.laws[0] is ElasticityLaw.HOOKE and hooke.laws[1:] == top.laws[1:]
+    assert hooke.digest() != top.digest()
+    assert hooke.to_dict()["laws"][0] == "hooke"
+    names = hooke.to_dict()["laws"]  # JSON round trip: names back to the enum
+    assert Topology(hooke.group_sizes, hooke.rope_bodies, laws=names) == hooke
+    heavier = desc.replace_values({"driving_ropes[*].pretension_n": 321.0})
+    assert Topology.of(heavier).digest() == top.digest()  # numbers never regenerate C
+    assert not any("law" in name for name, _ in parameter_layout(top).blocks)
+    with pytest.raises(ValueError, match="laws"):
+        Topology(top.group_sizes, top.rope_bodies, laws=("linear",) * top.n_ropes)

@@ -5,7 +5,6 @@ from __future__ import annotations
 import io
 import json
 import os
-import shutil
 import signal
 import socket
 import subprocess
@@ -275,16 +274,23 @@ def test_token_and_binding(tmp_path):
                 == 401
             )
         assert client.get("/v1/presets").status_code == 200
-    env = dict(os.environ)
+    # a free port and a data directory of the test's own, so that a regressed refusal
+    # could neither take a port the user needs nor write into the checkout
+    env = dict(os.environ, ROPEARM_DATA_DIR=str(tmp_path / "refused"))
     env.pop("ROPEARM_API_TOKEN", None)
     proc = subprocess.run(
-        [sys.executable, "-m", "ropearm.service", "--host", "0.0.0.0"],
+        [
+            sys.executable,
+            *("-m", "ropearm.service", "--host", "0.0.0.0", "--port", str(free_port())),
+            *("--viewer-port", str(free_port())),
+        ],
         env=env,
         capture_output=True,
         text=True,
         timeout=60,
     )
     assert proc.returncode == 2 and "refusing" in proc.stderr
+    assert not (tmp_path / "refused").exists()  # refused before anything was made
 
 
 def test_analyses_and_presets(tmp_path):
@@ -335,14 +341,12 @@ def test_schemathesis_finds_no_server_error_or_schema_violation(tmp_path):
     every status code and content type documented, every response matches its schema.
     The FMU route is left out (each case would build an FMU); a fixed seed keeps CI
     reproducible."""
-    st = shutil.which("st") or shutil.which("schemathesis")
-    assert st, "schemathesis is a test dependency"
     limits = {"ROPEARM_MAX_STEPS": "20000", "ROPEARM_MAX_QUEUE": "1000"}
     with server(tmp_path, workers=1, extra_env=limits) as (client, _):
         proc = subprocess.run(
             [
-                st,
-                "run",
+                sys.executable,  # schemathesis of the test's own interpreter, whatever PATH is
+                *("-m", "schemathesis.cli", "run"),
                 f"{client.base_url}/openapi.json",
                 "--max-examples",
                 "25",

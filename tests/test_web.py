@@ -3,29 +3,41 @@
 The browser tests drive Debian's ``chromium`` (never a downloaded browser) through
 Playwright, headless with WebGL in software (SwiftShader). They wait on real conditions
 (the time readout changing, the scene tree holding the arm, WebGL frames drawn, coloured
-pixels on screen) with deadlines, and check screenshots with numpy.
+pixels on screen) with deadlines, and check screenshots with numpy. Without Chromium they
+are skipped with one line naming the Debian package (failures with
+``ROPEARM_REQUIRE_SYSTEM=1``); every other test runs without it.
+
+No test binds a fixed port (servers take port 0 and report theirs), so the suite passes
+while ``ropearm serve`` runs on its defaults (127.0.0.1:8000 and :8080), and none touches
+the network (no name is looked up).
 """
 
 from __future__ import annotations
 
+import contextlib
 import os
+import queue
 import re
 import signal
 import socket
 import subprocess
 import sys
+import threading
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
 import pytest
 from helpers_browser import (
+    CHROMIUM,
+    CHROMIUM_PACKAGE,
     VIEWPORT,
     OfflineGuard,
     changed_fraction,
     coloured_fraction,
-    free_port,
     launch,
     region,
+    require_font,
     screenshot,
     set_slider,
     wait_for,
@@ -33,10 +45,11 @@ from helpers_browser import (
     wait_rendered,
 )
 from helpers_kinematics import rope_points as reference_rope_points
+from helpers_system import require_program
 from ropearm.web import kinematics as kin
 from ropearm.web.playback import PlaybackClock
 from ropearm.web.run import LoadedRun, colormap
-from ropearm.web.sources import CallableJobSource, StoreJobSource
+from ropearm.web.sources import CallableJobSource, ResultFilesSource
 
 import ropearm
 
@@ -67,6 +80,10 @@ def loaded(small_result) -> LoadedRun:
 
 @pytest.fixture(scope="module")
 def browser():
+    """Debian's headless Chromium (skips the test without it or without a font, see
+    helpers_system.py)."""
+    require_program(CHROMIUM, CHROMIUM_PACKAGE, "the viewer's browser tests")
+    require_font()
     from playwright.sync_api import sync_playwright
 
     with sync_playwright() as p:
@@ -187,54 +204,72 @@ def test_playback_clock_loops_steps_and_measures_the_rate():
     assert c.frame == 0 and c.playing  # play after the end starts over
 
 
-def test_store_job_source_reads_finished_and_partial_results(run_file, tmp_path):
+def test_result_files_source_reads_finished_and_partial_results(run_file, tmp_path):
+    """The source ``ropearm serve`` builds over its job store: a finished job's result file,
+    else a running job's partial one (``<id>.partial.npz``), cached while unchanged."""
     import shutil
 
     results = tmp_path / "results"
     results.mkdir()
+    jobs = [
+        {"id": "a", "status": "succeeded", "progress": 1.0, "sim_time": 1.0, "t_end": 1.0},
+        {"id": "b", "status": "running", "progress": 0.5, "sim_time": 0.5, "t_end": 1.0},
+    ]
 
-    class Store:  # the two methods of service.store.JobStore the source uses
-        def list(self, status, offset, limit):
-            rows = [
-                {
-                    "id": "a",
-                    "kind": "simulation",
-                    "status": "succeeded",
-                    "progress": 1.0,
-                    "sim_time": 1.0,
-                    "t_end": 1.0,
-                    "spec": {"preset": "small"},
-                },
-                {
-                    "id": "b",
-                    "kind": "simulation",
-                    "status": "running",
-                    "progress": 0.5,
-                    "sim_time": 0.5,
-                    "t_end": 1.0,
-                    "spec": {"preset": "small"},
-                },
-                {"id": "c", "kind": "modal", "status": "succeeded", "spec": {}},
-            ]
-            return rows, len(rows)
+    def paths(job_id: str) -> list[Path]:
+        return [results / f"{job_id}.npz", results / f"{job_id}.partial.npz"]
 
-        def result_path(self, job_id):
-            return results / f"{job_id}.npz"
-
-    src = StoreJobSource(Store())
+    src = ResultFilesSource(lambda: jobs, paths)
     assert [j["id"] for j in src.list_jobs()] == ["a", "b"]
     assert src.load("a") is None and src.load("b") is None
     shutil.copy(run_file, results / "a.npz")
     shutil.copy(run_file, results / "b.partial.npz")
     assert src.load("a").times.size == src.load("b").times.size > 0
     assert src.load("a") is src.load("a")  # cached while the file is unchanged
+    partial = src.load("b")
+    shutil.copy(run_file, results / "b.npz")  # the job finished: its result comes first
+    assert src.load("b") is not partial and src.load("b").times.size == partial.times.size
+
+
+# ---------------------------------------------------------------------- helpers
+@contextlib.contextmanager
+def _busy_port() -> Iterator[int]:
+    """A port of 127.0.0.1 held by a listening socket inside the block."""
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        sock.listen()
+        yield int(sock.getsockname()[1])
+
+
+@contextlib.contextmanager
+def _no_lookup() -> Iterator[list[str]]:
+    """Inside the block, a host-name lookup (``socket.getaddrinfo`` of a non-numeric host)
+    fails at once, without a resolver, and is recorded in the list the block gets."""
+    calls: list[str] = []
+    real = socket.getaddrinfo
+
+    def getaddrinfo(host, *args, **kwargs):
+        kwargs["flags"] = kwargs.get("flags", 0) | socket.AI_NUMERICHOST
+        try:
+            return real(host, *args, **kwargs)
+        except socket.gaierror:
+            calls.append(str(host))
+            raise
+
+    socket.getaddrinfo = getaddrinfo
+    try:
+        yield calls
+    finally:
+        socket.getaddrinfo = real
 
 
 # ---------------------------------------------------------------------- command line
 def _view(argv, capsys):
+    """``ropearm view --port 0 ARGV...`` (a ``--port`` in ``argv`` wins): exit status, stdout
+    and stderr."""
     from ropearm.web import main
 
-    code = main([str(a) for a in argv])
+    code = main(["--port", "0", *(str(a) for a in argv)])
     out = capsys.readouterr()
     return code, out.out, out.err
 
@@ -258,13 +293,27 @@ def test_cli_rejects_bad_arguments_by_name(run_file, tmp_path, capsys):
     assert code == 2 and "--port" in err
     code, _, err = _view([run_file, "--size", "big", "--export-png", tmp_path / "a.png"], capsys)
     assert code == 2 and "--size" in err
-    code, _, err = _view([run_file, "--host", "name.invalid"], capsys)
-    assert code == 2 and "--host" in err
-    with socket.socket() as busy:
-        busy.bind(("127.0.0.1", 0))
-        busy.listen()
-        code, _, err = _view([run_file, "--port", busy.getsockname()[1]], capsys)
-    assert code == 2 and "--port" in err and "in use" in err
+    code, _, err = _view([run_file, "--time", "nan", "--export-png", tmp_path / "a.png"], capsys)
+    assert code == 2 and "--time" in err
+    with _no_lookup() as lookups:  # a malformed name is rejected without asking a resolver
+        code, _, err = _view([run_file, "--host", "no such host!"], capsys)
+        assert code == 2 and "--host" in err and "not a valid host name" in err
+        code, _, err = _view([run_file, "--host=-bad-.example"], capsys)
+        assert code == 2 and "--host" in err
+    assert not lookups
+    with _busy_port() as port:
+        code, _, err = _view([run_file, "--port", port], capsys)
+        assert code == 2 and "--port" in err and "in use" in err
+        # the other arguments are checked before the address: their errors win
+        code, _, err = _view([tmp_path / "missing.npz", "--port", port], capsys)
+        assert code == 2 and "RESULT" in err and "in use" not in err
+        bad_png = tmp_path / "x.jpg"
+        code, _, err = _view([run_file, "--port", port, "--export-png", bad_png, "--serve"], capsys)
+        assert code == 2 and "--export-png" in err and "in use" not in err
+        # serving after an export: a busy port is reported before any file is written
+        png = tmp_path / "before.png"
+        code, _, err = _view([run_file, "--port", port, "--export-png", png, "--serve"], capsys)
+        assert code == 2 and "in use" in err and not png.exists()
 
 
 def test_cli_exports_png_gif_and_html(run_file, tmp_path, capsys):
@@ -341,7 +390,7 @@ def test_viewer_plays_switches_views_and_selects_a_mode(browser, run_file, artif
     from ropearm.web import start_viewer
 
     guard = OfflineGuard()
-    with start_viewer(run_file, port=free_port()) as viewer:
+    with start_viewer(run_file, port=0) as viewer:
         assert viewer.host == "127.0.0.1"
         ctx, page = _open_viewer(browser, viewer.url, guard)
         try:
@@ -424,7 +473,7 @@ def test_gui_exports_download_html_png_and_gif(browser, run_file, tmp_path):
     from ropearm.web import start_viewer
 
     guard = OfflineGuard()
-    with start_viewer(run_file, port=free_port()) as viewer:
+    with start_viewer(run_file, port=0) as viewer:
         ctx, page = _open_viewer(browser, viewer.url, guard)
         try:
             _wait_arm_drawn(page)
@@ -433,7 +482,9 @@ def test_gui_exports_download_html_png_and_gif(browser, run_file, tmp_path):
             wait_for(
                 lambda: (
                     viewer.viewer.sessions
-                    and all(s.gif_frames.value == 5 for s in viewer.viewer.sessions.values())
+                    and all(
+                        s.export_tab.gif_frames.value == 5 for s in viewer.viewer.sessions.values()
+                    )
                 ),
                 10,
                 "the GIF frames slider",
@@ -463,7 +514,7 @@ def test_two_tabs_play_independently(browser, run_file):
     from ropearm.web import start_viewer
 
     guard = OfflineGuard()
-    with start_viewer(run_file, port=free_port()) as viewer:
+    with start_viewer(run_file, port=0) as viewer:
         ctx_a, a = _open_viewer(browser, viewer.url, guard)
         ctx_b, b = _open_viewer(browser, viewer.url, guard)
         try:
@@ -516,7 +567,7 @@ def test_job_list_shows_a_running_job_as_it_grows(browser, small_result):
         ]
 
     guard = OfflineGuard()
-    with start_viewer(CallableJobSource(jobs, load), port=free_port()) as viewer:
+    with start_viewer(CallableJobSource(jobs, load), port=0) as viewer:
         ctx, page = _open_viewer(browser, viewer.url, guard)
         try:
             page.get_by_text(re.compile(r"running, \d+ frames")).wait_for(timeout=15_000)
@@ -569,23 +620,64 @@ def test_html_export_plays_offline(browser, loaded, tmp_path, artifacts):
 
 
 # ---------------------------------------------------------------------- signals
+def _served_url(lines: queue.Queue, timeout: float) -> str:
+    """The URL from ``ropearm view``'s line ``... at http://HOST:PORT/ (Ctrl+C to stop)``."""
+    seen = []
+
+    def url() -> str | None:
+        while True:
+            try:
+                line = lines.get_nowait()
+            except queue.Empty:
+                return None
+            seen.append(line)
+            m = re.search(r" at (http://\S+/) \(Ctrl\+C", line)
+            if m:
+                return m.group(1)
+
+    try:
+        return wait_for(url, timeout, "the served URL", poll=0.1)
+    except AssertionError as exc:
+        raise AssertionError(f"{exc}; stdout so far: {seen}") from None
+
+
 @pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT], ids=["SIGTERM", "SIGINT"])
 def test_server_stops_cleanly_on_signals(run_file, sig):
-    port = free_port()
     proc = subprocess.Popen(
-        [sys.executable, "-m", "ropearm.web", str(run_file), "--port", str(port)],
+        [sys.executable, "-m", "ropearm.web", str(run_file), "--port", "0"],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
     )
+    lines: queue.Queue[str] = queue.Queue()
+    out_lines: list[str] = []
+    err_lines: list[str] = []
+
+    def read(stream, into: list[str], also: queue.Queue | None) -> None:
+        for line in stream:
+            into.append(line)
+            if also is not None:
+                also.put(line)
+
+    readers = [
+        threading.Thread(target=read, args=(proc.stdout, out_lines, lines), daemon=True),
+        threading.Thread(target=read, args=(proc.stderr, err_lines, None), daemon=True),
+    ]
+    for r in readers:
+        r.start()
     try:
-        wait_http(f"http://127.0.0.1:{port}/", timeout=60)
+        url = _served_url(lines, timeout=60)
+        assert url.startswith("http://127.0.0.1:") and not url.endswith(":0/"), url
+        wait_http(url, timeout=60)
         proc.send_signal(sig)
-        out, err = proc.communicate(timeout=30)
+        proc.wait(timeout=30)
     finally:
         if proc.poll() is None:
             proc.kill()
-            proc.communicate()
+            proc.wait()
+    for r in readers:
+        r.join(10)
+    out, err = "".join(out_lines), "".join(err_lines)
     assert proc.returncode == 0, err
     assert "Traceback" not in err and "Traceback" not in out, err
     assert "stopped" in out
@@ -595,6 +687,54 @@ def test_start_viewer_rejects_a_bad_source():
     from ropearm.web import start_viewer
 
     with pytest.raises(TypeError, match="source"):
-        start_viewer(42)
+        start_viewer(42, port=0)
     with pytest.raises(ValueError, match="no such file"):
-        start_viewer("/nonexistent/run.npz")
+        start_viewer("/nonexistent/run.npz", port=0)
+
+
+def test_arguments_are_checked_before_anything_binds(run_file, loaded, tmp_path, monkeypatch):
+    """A bad argument is named even when the port is taken (the address is tried last), and
+    no server is started for it; a malformed host is never looked up."""
+    import viser
+    from ropearm.web import start_viewer
+    from ropearm.web.app import Viewer, check_bindable
+    from ropearm.web.export import export_gif, export_html, export_png
+
+    def no_server(*args, **kwargs):
+        raise AssertionError("a server was started before the arguments were checked")
+
+    monkeypatch.setattr(viser, "ViserServer", no_server)
+    with _busy_port() as port:
+        with pytest.raises(TypeError, match="source"):
+            start_viewer(42, port=port)
+        with pytest.raises(ValueError, match="no such file"):
+            start_viewer("/nonexistent/run.npz", port=port)
+        with pytest.raises(TypeError, match="source"):
+            Viewer(42, port=port)
+        with pytest.raises(TypeError, match="label"):
+            start_viewer(run_file, port=port, label=3)
+        with pytest.raises(ValueError, match=r"^port: .*in use"):
+            start_viewer(run_file, port=port)
+    for bad, name in (
+        ({"port": -1}, "port"),
+        ({"port": 70000}, "port"),
+        ({"port": "8080"}, "port"),
+        ({"host": ""}, "host"),
+        ({"host": "no such host!"}, "host"),
+    ):
+        with _no_lookup() as lookups, pytest.raises(ValueError, match=rf"^{name}: "):
+            start_viewer(run_file, **bad)
+        assert not lookups
+    with pytest.raises(ValueError, match=r"^--host: "):
+        check_bindable("a..b", 0, ("--host", "--port"))
+    with pytest.raises(ValueError, match=r"^path: "):
+        export_html(loaded, tmp_path / "missing" / "a.html")
+    with pytest.raises(ValueError, match=r"^speed: "):
+        export_html(loaded, speed=0.0)
+    with pytest.raises(ValueError, match=r"^fps: "):
+        export_gif(loaded, tmp_path / "a.gif", fps=float("nan"))
+    with pytest.raises(ValueError, match=r"^size: "):
+        export_png(loaded, tmp_path / "a.png", size=(10, 10))
+    with pytest.raises(ValueError, match=r"^t: "):
+        export_png(loaded, tmp_path / "a.png", t=float("inf"))
+    assert not list(tmp_path.iterdir())

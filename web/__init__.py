@@ -14,7 +14,7 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING, Any
 
-from .sources import CallableJobSource, FileSource, JobSource, StoreJobSource
+from .sources import CallableJobSource, FileSource, JobSource, ResultFilesSource
 
 if TYPE_CHECKING:
     from .app import ViewerHandle
@@ -23,7 +23,7 @@ __all__ = [
     "CallableJobSource",
     "FileSource",
     "JobSource",
-    "StoreJobSource",
+    "ResultFilesSource",
     "main",
     "start_viewer",
 ]

@@ -2,17 +2,25 @@
 
 Exit status: 0 on success and after SIGTERM / SIGINT (the server stops cleanly), 2 for a
 bad argument (the message names it), 1 if an export fails.
+
+Order: every option is checked, then the result file is read, then (when serving) the
+address is tried, and only then are files written and the server started; so a bad
+argument is reported as such whether or not the port is free, and a busy port is reported
+before any export is written.
 """
 
 from __future__ import annotations
 
 import argparse
+import math
 import signal
 import sys
 import threading
 from pathlib import Path
 
 from ropearm.net import is_loopback
+
+from .address import check_bindable, check_host, check_port
 
 EPILOG = """\
 With --export-html / --export-png / --export-gif the files are written and the command
@@ -43,7 +51,7 @@ def parser() -> argparse.ArgumentParser:
 
 
 class ArgumentError(ValueError):
-    pass
+    """A bad command-line argument (the message starts with its name)."""
 
 
 def _check_out(path: str | None, what: str, suffix: str) -> Path | None:
@@ -73,10 +81,11 @@ def _size(text: str) -> tuple[int, int]:
 
 
 def _check_args(args: argparse.Namespace) -> None:
-    if not 0 <= args.port <= 65535:
-        raise ArgumentError(f"--port: must be in [0, 65535], got {args.port}")
-    if not args.host.strip():
-        raise ArgumentError("--host: must not be empty")
+    """Check every option's value (no file is read, nothing is bound or looked up)."""
+    check_port(args.port, "--port")
+    check_host(args.host, "--host")
+    if args.time is not None and not math.isfinite(args.time):
+        raise ArgumentError(f"--time: must be a finite time in s, got {args.time:g}")
     if args.fps is not None and not 0.5 <= args.fps <= 120:
         raise ArgumentError(f"--fps: must be in [0.5, 120], got {args.fps:g}")
     if not 0.01 <= args.speed <= 100:
@@ -116,9 +125,16 @@ def _main(argv: list[str] | None, stop: threading.Event) -> int:
     except ValueError as exc:
         print(f"ropearm view: error: {exc}", file=err)
         return 2
+    exports = [args.export_html, args.export_png, args.export_gif]
+    serve = args.serve or all(e is None for e in exports)
+    if serve:
+        try:  # before any export: a busy port must not cost a written file
+            check_bindable(args.host, args.port, ("--host", "--port"))
+        except ValueError as exc:
+            print(f"ropearm view: error: {exc}", file=err)
+            return 2
     if stop.is_set():
         return 0
-    exports = [args.export_html, args.export_png, args.export_gif]
     if any(e is not None for e in exports):
         from .export import export_gif, export_html, export_png
         from .run import LoadedRun
@@ -142,12 +158,11 @@ def _main(argv: list[str] | None, stop: threading.Event) -> int:
         except (OSError, ValueError) as exc:
             print(f"ropearm view: error: export failed: {exc}", file=err)
             return 1
-        if not args.serve:
+        if not serve:
             return 0
-    from .app import check_bindable, start_viewer
+    from .app import start_viewer
 
     try:
-        check_bindable(args.host, args.port, ("--host", "--port"))
         if not is_loopback(args.host):
             print(
                 f"ropearm view: warning: binding {args.host}: the viewer has no "

@@ -10,7 +10,11 @@
   browser (none is needed on a headless machine) at the cost of a simpler look than the
   WebGL view; GIFs are written by Pillow (a matplotlib dependency).
 * **PNG / GIF from the GUI**: rendered by the user's browser (``client.get_render``), see
-  :class:`ropearm.web.app.Session`; :func:`encode_png` and :func:`encode_gif` encode them.
+  :class:`ropearm.web.export_tab.ExportTab`; :func:`encode_png` and :func:`encode_gif` encode
+  them.
+
+Every export checks its arguments (frame rate, speed, frame count, size, time, the output
+path) before it renders anything or starts the private server of the HTML recording.
 
 MP4 is not offered: it needs an ffmpeg binary, which ropearm does not depend on.
 """
@@ -18,17 +22,65 @@ MP4 is not offered: it needs an ffmpeg binary, which ropearm does not depend on.
 from __future__ import annotations
 
 import io
+import math
 from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
 
+from .camera import camera_pose
+from .console import quiet
 from .run import LoadedRun
 
 HTML_FPS = 30.0
 HTML_MAX_FRAMES = 900
 GIF_FPS = 15.0
 GIF_MAX_FRAMES = 150
+SIZE_RANGE = (64, 4096)  # pixels, width and height of a PNG / GIF
+
+
+# ---------------------------------------------------------------------- arguments
+def _positive(value: object, name: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float) or not value > 0:
+        raise ValueError(f"{name}: must be a positive number, got {value!r}")
+    if not math.isfinite(value):
+        raise ValueError(f"{name}: must be finite, got {value!r}")
+    return float(value)
+
+
+def check_playback(fps: object, speed: object, max_frames: object) -> None:
+    """Raise :class:`ValueError` naming ``fps`` (frames per second of playback), ``speed``
+    (x real time) or ``max_frames`` (an integer >= 2) if it is out of range."""
+    _positive(fps, "fps")
+    _positive(speed, "speed")
+    if isinstance(max_frames, bool) or not isinstance(max_frames, int) or max_frames < 2:
+        raise ValueError(f"max_frames: must be an integer >= 2, got {max_frames!r}")
+
+
+def check_size(size: object) -> tuple[int, int]:
+    """``size`` (width, height in pixels, each in [64, 4096]) as ints, else a
+    :class:`ValueError` naming ``size``."""
+    lo, hi = SIZE_RANGE
+    try:
+        w, h = size
+        ok = all(not isinstance(v, bool) and int(v) == v and lo <= v <= hi for v in (w, h))
+    except (TypeError, ValueError):
+        ok = False
+    if not ok:
+        raise ValueError(f"size: must be (width, height) in pixels in [{lo}, {hi}], got {size!r}")
+    return int(w), int(h)
+
+
+def check_out_path(path: str | Path) -> Path:
+    """``path`` as a :class:`~pathlib.Path` if a file can be written there (its directory
+    exists, it is not a directory), else a :class:`ValueError` naming ``path``."""
+    p = Path(path)
+    parent = p.parent if str(p.parent) else Path(".")
+    if not parent.is_dir():
+        raise ValueError(f"path: directory {str(parent)!r} does not exist")
+    if p.is_dir():
+        raise ValueError(f"path: {str(p)!r} is a directory")
+    return p
 
 
 def playback_frames(run: LoadedRun, fps: float, speed: float, max_frames: int) -> np.ndarray:
@@ -51,15 +103,17 @@ def export_html(
     max_frames: int = HTML_MAX_FRAMES,
 ) -> str:
     """A standalone HTML playback of ``run`` at ``speed`` x real time (``fps`` frames per
-    second of playback, at most ``max_frames``); written to ``path`` if given."""
+    second of playback, at most ``max_frames``); written to ``path`` if given. The arguments
+    are checked (:class:`ValueError` naming one) before the recording server starts."""
+    check_playback(fps, speed, max_frames)
+    out = None if path is None else check_out_path(path)
     import viser
 
-    from .app import _quiet, camera_pose
     from .scene import ArmScene, add_reference
 
     frames = playback_frames(run, fps, speed, max_frames)
     step_s = run.duration / speed / max(len(frames) - 1, 1)
-    with _quiet():  # no URL panel: nobody connects to this server
+    with quiet():  # no URL panel: nobody connects to this server
         server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
     try:
         server.gui.configure_theme(show_share_button=False)
@@ -76,10 +130,10 @@ def export_html(
                 scene.show_frame(int(i))
         text = serializer.as_html()
     finally:
-        with _quiet():  # "(viser) Server stopped"
+        with quiet():  # "(viser) Server stopped"
             server.stop()
-    if path is not None:
-        Path(path).write_text(text, encoding="utf-8")
+    if out is not None:
+        out.write_text(text, encoding="utf-8")
     return text
 
 
@@ -194,10 +248,16 @@ class MatplotlibRenderer:
 def export_png(
     run: LoadedRun, path: str | Path, *, t: float | None = None, size: tuple[int, int] = (960, 720)
 ) -> Path:
-    """A PNG of the run at simulated time ``t`` (s; default: the last frame)."""
+    """A PNG of the run at simulated time ``t`` (s; default: the last frame), ``size``
+    (width, height) in pixels."""
+    if t is not None and (isinstance(t, bool) or not isinstance(t, int | float)):
+        raise ValueError(f"t: must be a time in s or None, got {t!r}")
+    if t is not None and not math.isfinite(t):
+        raise ValueError(f"t: must be finite, got {t!r}")
+    size = check_size(size)
+    path = check_out_path(path)
     frame = run.n_frames - 1 if t is None else run.frame_at(t)
     image = MatplotlibRenderer(run, size).draw(frame)
-    path = Path(path)
     path.write_bytes(encode_png(image))
     return path
 
@@ -212,11 +272,14 @@ def export_gif(
     size: tuple[int, int] = (640, 480),
 ) -> Path:
     """An animated GIF of the playback at ``speed`` x real time, ``fps`` frames per second
-    (at most ``max_frames``; a longer playback is sampled more coarsely)."""
+    (at most ``max_frames``; a longer playback is sampled more coarsely), ``size`` (width,
+    height) in pixels."""
+    check_playback(fps, speed, max_frames)
+    size = check_size(size)
+    path = check_out_path(path)
     frames = playback_frames(run, fps, speed, max_frames)
     step_s = run.duration / speed / max(len(frames) - 1, 1)
     renderer = MatplotlibRenderer(run, size)
     images = [renderer.draw(int(i)) for i in frames]
-    path = Path(path)
     path.write_bytes(encode_gif(images, 1.0 / step_s if step_s > 0 else fps))
     return path

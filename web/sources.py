@@ -11,6 +11,7 @@ from __future__ import annotations
 import os
 import threading
 import zipfile
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any, Protocol, runtime_checkable
 
@@ -105,52 +106,31 @@ class FileSource:
             return self._cache[1]
 
 
-class StoreJobSource:
-    """The service's job store as a :class:`JobSource` (duck-typed on
-    ``service.store.JobStore``: ``list(status, offset, limit) -> (rows, total)`` and
-    ``result_path(job_id) -> Path``).
+class ResultFilesSource:
+    """A :class:`JobSource` of result files: ``list_jobs()`` is given, and ``paths(job_id)``
+    names the files that may hold a job's result, best first (for a job of the HTTP
+    service: the finished result, then the partial result a running job rewrites
+    atomically); ``load`` reads the first that exists, cached while its file is unchanged.
 
-    A finished job is read from ``result_path(id)``; a running one from
-    ``partial_path(id)`` (``<id>.partial.npz``), which the job process rewrites atomically
-    with its samples so far (``simulate(snapshot=...)``); before the first one it has no
-    result yet.
-    """
+    The viewer knows nothing else of where the jobs come from: ``ropearm serve`` builds one
+    of these over its job store (``ropearm.service.viewer_source``)."""
 
-    def __init__(self, store: Any, limit: int = 100) -> None:
-        self.store = store
-        self.limit = limit
+    def __init__(
+        self,
+        list_jobs: Callable[[], list[dict[str, Any]]],
+        paths: Callable[[str], list[Path]],
+        cache_size: int = 8,
+    ) -> None:
+        self._list, self._paths = list_jobs, paths
+        self.cache_size = cache_size
         self._lock = threading.Lock()
         self._cache: dict[Path, tuple[float, SimulationResult]] = {}
 
     def list_jobs(self) -> list[dict[str, Any]]:
-        rows, _total = self.store.list(None, 0, self.limit)
-        out = []
-        for row in rows:
-            if row.get("kind", "simulation") != "simulation":
-                continue
-            spec = row.get("spec") or {}
-            model = spec.get("preset") or (spec.get("model") or {}).get("name") or "model"
-            out.append(
-                {
-                    "id": row["id"],
-                    "status": row["status"],
-                    "progress": float(row.get("progress") or 0.0),
-                    "sim_time": float(row.get("sim_time") or 0.0),
-                    "t_end": float(row.get("t_end") or 0.0),
-                    "label": f"{model}, t_end {row.get('t_end') or 0:g} s",
-                }
-            )
-        return out
-
-    def partial_path(self, job_id: str) -> Path:
-        """``store.partial_path(id)`` if the store has it, else ``<id>.partial.npz``."""
-        if hasattr(self.store, "partial_path"):
-            return Path(self.store.partial_path(job_id))
-        return Path(self.store.result_path(job_id)).with_suffix(".partial.npz")
+        return list(self._list())
 
     def load(self, job_id: str) -> SimulationResult | None:
-        final = Path(self.store.result_path(job_id))
-        for path in (final, self.partial_path(job_id)):
+        for path in self._paths(job_id):
             try:
                 mtime = path.stat().st_mtime
             except FileNotFoundError:
@@ -165,7 +145,7 @@ class StoreJobSource:
                 continue
             with self._lock:
                 self._cache[path] = (mtime, res)
-                while len(self._cache) > 8:  # a few results in memory, the oldest go
+                while len(self._cache) > self.cache_size:  # the oldest go
                     self._cache.pop(next(iter(self._cache)))
             return res
         return None

@@ -1,5 +1,6 @@
 /*
- * ropearm FMU core (see ra_fmu.h). Uses the compiled ropearm loop (ropearm_loop.c) and the
+ * ropearm FMU core (see ra_fmu.h). Uses the compiled ropearm loop (ropearm_loop.c, its API
+ * and status codes in ropearm_loop.h), the variable kinds of ra_fmu_kinds.h and the
  * generated model configuration (ra_model_config.h).
  *
  * Internal time grid: t_k = t_start + k * h (h = the internal step parameter). A
@@ -17,32 +18,15 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "ra_fmu_kinds.h"
 #include "ra_model_config.h"
-
-/* the compiled loop's entry points (ropearm_loop.c) */
-int ropearm_eval_derived(const double* p, double* d);
-int ropearm_eval_outputs(const double* x, const double* u, const double* p, const double* d,
-                         double* y);
-int ropearm_eval_inputs(const double* sig, long sig_len, long n_ropes, double t, double* u);
-int ropearm_integrate(const double* p, const double* d, double* x, double t0, double dt,
-                      long n_out, long decim, const double* sig, long sig_len, long n_ropes,
-                      int stages, const double* a, const double* b, const double* c,
-                      double energy_limit, double* out_t, double* out_x, double* out_y,
-                      long* n_done, double* t_stop);
-#if RA_HAS_JVP
-int ropearm_integrate_implicit(const double* p, const double* d, double* x, double t0,
-                               double dt, long n_out, long decim, const double* sig,
-                               long sig_len, long n_ropes, double rtol, double atol,
-                               int max_iter, double energy_limit, double* out_t, double* out_x,
-                               double* out_y, long* n_done, double* t_stop, long* stats);
+/* the compiled loop (ropearm_loop.c): its implicit method only in FMUs built with it */
+#if RA_HAS_JVP && !defined(RA_WITH_JVP)
+#define RA_WITH_JVP 1
 #endif
+#include "ropearm_loop.h"
 
-enum {
-  K_TIME = 0, K_P = 1, K_P_RANGE = 2, K_X0 = 3, K_INPUT = 4, K_STATE = 5, K_Y = 6,
-  K_Y_SUM = 7, K_Y_QUAT = 8, K_STEP = 9, K_METHOD = 10
-};
-
-#define RA_SIG_LEN (RA_NROPES * 5 + 12 * 3)
+#define RA_SIG_LEN (RA_NROPES * 5 + RA_LOOP_N_WRENCH * 3)
 #define RA_STATE_MAGIC 0x4d465241u /* "ARFM" */
 #define RA_STATE_VERSION 1u
 
@@ -146,7 +130,7 @@ RaStatus ra_setup(RaFmu* m, double start_time, int has_stop, double stop_time) {
 
 static RaStatus refresh(RaFmu* m) {
   if (m->d_dirty) {
-    if (ropearm_eval_derived(m->p, m->d) != 0) return RA_FATAL;
+    if (ropearm_eval_derived(m->p, m->d) != RA_LOOP_OK) return RA_FATAL;
     m->d_dirty = 0;
     m->y_dirty = 1;
   }
@@ -156,7 +140,7 @@ static RaStatus refresh(RaFmu* m) {
 #if RA_VARIANT_RIGID
     for (int r = 0; r < RA_NROPES; ++r) u[RA_NROPES + r] = 0.0;
 #endif
-    if (ropearm_eval_outputs(m->x, u, m->p, m->d, m->y) != 0) return RA_FATAL;
+    if (ropearm_eval_outputs(m->x, u, m->p, m->d, m->y) != RA_LOOP_OK) return RA_FATAL;
     m->y_dirty = 0;
   }
   return RA_OK;
@@ -304,17 +288,24 @@ static void build_signals(RaFmu* m, double t0) {
   double* s = m->sig;
   for (int r = 0; r < RA_NROPES; ++r) {
 #if RA_VARIANT_RIGID
-    s[0] = 4.0; s[1] = 3.0; s[2] = t0; s[3] = m->u_set[r]; s[4] = 0.0;
+    s[0] = RA_SIGNAL_LINEAR; s[1] = 3.0; s[2] = t0; s[3] = m->u_set[r]; s[4] = 0.0;
 #else
     /* first-order hold from the communication point with the given reel-in rate */
-    s[0] = 4.0; s[1] = 3.0; s[2] = t0; s[3] = m->u_set[r]; s[4] = m->u_set[RA_NROPES + r];
+    s[0] = RA_SIGNAL_LINEAR; s[1] = 3.0; s[2] = t0; s[3] = m->u_set[r];
+    s[4] = m->u_set[RA_NROPES + r];
 #endif
     s += 5;
   }
-  for (int c = 0; c < 12; ++c) {
-    s[0] = 0.0; s[1] = 1.0; s[2] = m->u_set[2 * RA_NROPES + c];
+  for (int c = 0; c < RA_LOOP_N_WRENCH; ++c) {
+    s[0] = RA_SIGNAL_CONSTANT; s[1] = 1.0; s[2] = m->u_set[2 * RA_NROPES + c];
     s += 3;
   }
+}
+
+/* the loop's text of a status (RA_LOOP_STATUS_TEXT: generated from ropearm_loop.h) */
+static const char* status_text(int status) {
+  if (status > RA_LOOP_OK && status < RA_LOOP_N_STATUS) return RA_LOOP_STATUS_TEXT[status];
+  return "solver failure";
 }
 
 RaStatus ra_do_step(RaFmu* m, double t, double h) {
@@ -369,14 +360,13 @@ RaStatus ra_do_step(RaFmu* m, double t, double h) {
                                RA_NROPES, 4, RA_RK4_A, RA_RK4_B, RA_RK4_C, m->energy_limit,
                                m->out_t, m->out_x, m->out_y, &done, &t_stop);
   }
-  if (status != 0 || done != 1) {
+  if (status != RA_LOOP_OK || done != 1) {
     memcpy(m->x, x_before, sizeof x_before);
     m->terminated = 1;
     m->y_dirty = 1;
     ra_log(m, RA_DISCARD, "the step from t = %g s diverged near t = %g s (%s); internal step "
            "%g s, decrease it (RK4 bound: see modelDescription)", m->t, t_stop,
-           status == 1 ? "non-finite state" : status == 2 ? "energy limit exceeded"
-                                                         : "solver failure", step);
+           status_text(status), step);
     return RA_DISCARD;
   }
   memcpy(m->y, m->out_y, sizeof m->y);

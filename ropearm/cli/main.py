@@ -27,84 +27,81 @@ def _load_json(path: str, what: str) -> Any:
         raise ModelError(what, f"{path!r} is not valid JSON: {exc}") from exc
 
 
-def model_description(args: argparse.Namespace):
-    from ..model.description import ModelDescription
-    from ..model.presets import preset
-
+def model_choice(args: argparse.Namespace) -> dict[str, Any]:
+    """``preset`` or ``model`` of a job from ``--preset`` / ``--model FILE.json``."""
     if getattr(args, "model", None):
-        return ModelDescription.from_dict(_load_json(args.model, "--model"))
-    return preset(args.preset)
+        return {"model": _load_json(args.model, "--model")}
+    return {"preset": args.preset}
 
 
-def build_model(args: argparse.Namespace, variant: str = "elastic", formulation: str | None = None):
-    """The compiled model, with a progress bar during a cold build."""
-    from ..compiled import Model
+def run_job(kind: str, fields: dict[str, Any], args: argparse.Namespace, **kwargs: Any):
+    """Parse, check and run a job through the job core, with a progress bar per stage."""
+    from .. import jobs
     from .progress import ProgressBar
 
-    bar = ProgressBar("building", enabled=None if not args.no_progress else False)
+    job = jobs.parse(kind, fields)
+    bars: dict[str, ProgressBar] = {}
+    enabled = None if not args.no_progress else False
+
+    def progress(stage: str, fraction: float, done: float | None) -> None:
+        group = stage.split(":")[0]
+        if group not in bars:
+            for bar in bars.values():
+                bar.close()
+            bars[group] = ProgressBar(STAGE_LABELS.get(group, group), enabled=enabled)
+        text = f"t = {done:.4g} s" if group == "simulate" and done is not None else stage
+        bars[group](fraction, text)
+
     try:
-        return Model(
-            model_description(args),
-            variant=variant,
-            formulation=formulation,
-            jacobian=getattr(args, "method", "") == "implicit-midpoint",
-            progress=lambda stage, f: bar(f, stage),
-        )
+        return jobs.run(job, progress=progress, **kwargs)
     finally:
-        bar.close()
+        for bar in bars.values():
+            bar.close()
 
 
+STAGE_LABELS = {"build": "building", "simulate": "simulating", "fmu": "building FMU"}
 EXAMPLE_DEFAULTS = {  # Numerical Examples of the paper (MODEL.md section 6)
     1: {"variant": "elastic", "dt": 3e-4, "t_end": 1.0},
     2: {"variant": "rigid", "dt": 0.1, "t_end": 100.0},
 }
 
 
-def cmd_simulate(args: argparse.Namespace) -> int:
-    from ..sim.simulate import simulate
-    from ..sim.state import EXAMPLE1_STATE, example2_inputs, initial_state
-    from .progress import ProgressBar
-
+def simulation_fields(args: argparse.Namespace) -> dict[str, Any]:
+    """The simulation job of ``ropearm simulate``'s options (an example's defaults first)."""
     if args.example not in (None, 1, 2):
         raise ModelError("--example", f"must be 1 or 2, got {args.example}")
     defaults = EXAMPLE_DEFAULTS[args.example or 1]
-    variant = args.variant or defaults["variant"]
-    args.dt = args.dt if args.dt is not None else defaults["dt"]
-    args.t_end = args.t_end if args.t_end is not None else defaults["t_end"]
-    model = build_model(args, variant, args.formulation)
-    spec = dict(EXAMPLE1_STATE)
+    fields: dict[str, Any] = {
+        **model_choice(args),
+        "variant": args.variant or defaults["variant"],
+        "formulation": args.formulation,
+        "method": args.method,
+        "dt": args.dt if args.dt is not None else defaults["dt"],
+        "t_end": args.t_end if args.t_end is not None else defaults["t_end"],
+        "decimation": args.decimation,
+    }
     if args.initial_state:
-        spec = _load_json(args.initial_state, "--initial-state")
-    x0 = initial_state(model, spec)
-    inputs = _load_json(args.inputs, "--inputs") if args.inputs else None
-    if inputs is None and model.variant == "rigid":
-        inputs = example2_inputs(model)
-    bar = ProgressBar("simulating", enabled=None if not args.no_progress else False)
-    try:
-        result = simulate(
-            model,
-            x0,
-            t_end=args.t_end,
-            dt=args.dt,
-            inputs=inputs,
-            decimation=args.decimation,
-            method=args.method,
-            progress=lambda f, t: bar(f, f"t = {t:.4g} s"),
-        )
-    finally:
-        bar.close()
+        fields["initial_state"] = _load_json(args.initial_state, "--initial-state")
+    if args.inputs:
+        fields["inputs"] = _load_json(args.inputs, "--inputs")
+    return fields
+
+
+def cmd_simulate(args: argparse.Namespace) -> int:
+    outcome = run_job("simulation", simulation_fields(args), args)
+    result = outcome.value
     if args.out:
         result.save(args.out)
     if args.csv:
         result.to_csv(args.csv)
-    summary = result.summary()
+    summary = outcome.summary
     if args.json:
         print_json(summary)
     else:
         for key, value in summary.items():
             print(f"{key:32s} {value}")
-    if result.diverged:
-        print(f"ropearm simulate: {result.message}", file=sys.stderr)
+    if not outcome.ok:
+        print(f"ropearm simulate: {outcome.message}", file=sys.stderr)
         return 3
     return 0
 
@@ -136,7 +133,17 @@ def cmd_preset(args: argparse.Namespace) -> int:
 
 
 def cmd_build(args: argparse.Namespace) -> int:
-    model = build_model(args)
+    from .. import jobs
+    from .progress import ProgressBar
+
+    bar = ProgressBar("building", enabled=None if not args.no_progress else False)
+    try:
+        model = jobs.build_model(
+            jobs.parse("simulation", model_choice(args)),
+            progress=lambda stage, f, _done: bar(f, stage),
+        )
+    finally:
+        bar.close()
     print_json(
         {
             "library": str(model.built.path),
@@ -149,24 +156,22 @@ def cmd_build(args: argparse.Namespace) -> int:
 
 
 def cmd_modal(args: argparse.Namespace) -> int:
-    from ..modal import modal_analysis
-
-    model = build_model(args)
-    res = modal_analysis(
-        model,
-        kc_scale=args.kc_scale,
-        kd_scale=args.kd_scale,
-        exact=args.exact,
-        variant=args.variant,
-    )
-    summary = res.summary()
+    fields = {
+        **model_choice(args),
+        "variant": args.variant,
+        "kc_scale": args.kc_scale,
+        "kd_scale": args.kd_scale,
+        "exact": args.exact,
+    }
+    res = run_job("modal", fields, args).value
     if args.json:
-        print_json(summary)
+        print_json(res.summary())
         return 0
     f = res.frequencies_hz
     nz = res.n_zero_modes
     print(
-        f"{model.name}: {res.variant}{' (exact linearization)' if args.exact else ''}, "
+        f"{args.model or args.preset}: {res.variant}"
+        f"{' (exact linearization)' if args.exact else ''}, "
         f"{f.size} coordinates, {nz} zero-frequency modes "
         f"({res.n_rigid_body_modes} rigid-body)"
     )
@@ -182,44 +187,36 @@ def cmd_modal(args: argparse.Namespace) -> int:
 
 
 def cmd_stability(args: argparse.Namespace) -> int:
-    from ..stability import stability_analysis
-
-    model = build_model(args)
-    res = stability_analysis(model, args.method, measure=args.measure, variant=args.variant)
-    summary = res.summary()
+    fields = {
+        **model_choice(args),
+        "method": args.method,
+        "measure": args.measure,
+        "variant": args.variant,
+    }
+    outcome = run_job("stability", fields, args)
+    summary = outcome.summary
     if args.json:
         print_json(summary)
     else:
         for key in ("method", "beta_imag", "f_max_hz", "predicted_dt_max_s", "measured_dt_max_s"):
             print(f"{key:22s} {summary[key]}")
+    if not outcome.ok:
+        print(f"ropearm stability: {outcome.message}", file=sys.stderr)
+        return 3
     return 0
 
 
 def cmd_fmu(args: argparse.Namespace) -> int:
-    from ..compiled import Model
-    from ..fmu.build import build_fmu, fmu_summary
-    from .progress import ProgressBar
-
-    bar = ProgressBar("building FMU", enabled=None if not args.no_progress else False)
-    try:
-        model = Model(
-            model_description(args),
-            variant=args.variant,
-            formulation=args.formulation,
-            capstan=None if args.no_friction else True,
-            progress=lambda stage, f: bar(f, stage),
-        )
-        path = build_fmu(
-            model,
-            args.out,
-            fmi=args.fmi,
-            method=args.method,
-            internal_step=args.internal_step,
-            progress=lambda stage, f: bar(f, stage),
-        )
-    finally:
-        bar.close()
-    print_json(fmu_summary(path))
+    fields = {
+        **model_choice(args),
+        "variant": args.variant,
+        "formulation": args.formulation,
+        "fmi": args.fmi,
+        "method": args.method,
+        "internal_step": args.internal_step,
+        "friction": not args.no_friction,
+    }
+    print_json(run_job("fmu", fields, args, out=args.out).summary)
     return 0
 
 

@@ -1,8 +1,9 @@
 """Generate C with CasADi, compile it with the system C compiler, cache the result.
 
 One library per topology: ``ropearm_derived``, ``ropearm_ode``, ``ropearm_outputs`` (CasADi
-generated, one translation unit each, compiled in parallel) and the time loop
-``csrc/ropearm_loop.c``. The build directory is made under a temporary name and renamed into
+generated, one translation unit each) and the time loop ``csrc/ropearm_loop.c`` (its API in
+``csrc/ropearm_loop.h``), compiled in parallel by :mod:`.compile` with the same flags as the
+FMU binaries. The build directory is made under a temporary name and renamed into
 place, and concurrent builders of the same key wait on a lock file, so a half-written
 library is never loaded.
 """
@@ -13,10 +14,8 @@ import fcntl
 import json
 import os
 import shutil
-import subprocess
 import tempfile
 import time
-from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -24,13 +23,14 @@ import casadi as ca
 
 from ..dynamics.topology import Topology
 from .cache import cache_dir, compiler, library_key
+from .compile import FLAGS, Job, Progress, compile_objects, key_flags, link_shared
 
 CSRC = Path(__file__).resolve().parent / "csrc"
-# generated code: hidden symbols, so the same objects also serve the FMU binaries
-CFLAGS = ["-O1", "-fPIC", "-fvisibility=hidden", "-fno-math-errno", "-fno-trapping-math"]
+LOOP_FILES = ("ropearm_loop.c", "ropearm_loop.h")
+# every compiler flag of the library by kind of source (compile.py; part of the cache key).
+# The generated objects have hidden symbols, so they also serve the FMU binaries as they are.
+CFLAGS = key_flags()
 LIB_NAME = "libropearm_model.so"
-
-Progress = Callable[[str, float], None]
 
 
 @dataclass(frozen=True)
@@ -90,50 +90,26 @@ def generate_sources(top: Topology, out_dir: Path) -> dict:
 
 
 def _compile(out_dir: Path, meta: dict, progress: Progress) -> float:
-    cc = compiler()
+    """Compile the generated sources and the loop in ``out_dir`` and link the library (s)."""
     t0 = time.perf_counter()
-    objs, procs = [], []
     generated = meta["generated"]
-    for name in generated:
-        obj = out_dir / f"ropearm_{name}.o"
-        cmd = [cc, *CFLAGS, "-c", str(out_dir / f"ropearm_{name}.c"), "-o", str(obj)]
-        procs.append((name, subprocess.Popen(cmd, stderr=subprocess.PIPE, text=True)))
-        objs.append(obj)
+    for name in LOOP_FILES:
+        shutil.copy(CSRC / name, out_dir / name)
+    jobs = [
+        Job(out_dir / f"ropearm_{n}.c", out_dir / f"ropearm_{n}.o", "generated") for n in generated
+    ]
+    loop = Job(
+        out_dir / "ropearm_loop.c",
+        out_dir / "ropearm_loop.o",
+        "handwritten",
+        defines=("RA_LOOP_EXPORT", *(["RA_WITH_JVP"] if "ode_jvp" in generated else [])),
+        include_dirs=(out_dir,),
+    )
     # the compile time grows with the instruction count: ~0.25 ms per instruction at -O1
     expected = max(2.0, 2.5e-4 * max(meta["instructions"].values()))
-    while any(p.poll() is None for _, p in procs):
-        progress("compile", min(0.95, (time.perf_counter() - t0) / expected))
-        time.sleep(0.1)
-    for name, proc in procs:
-        err = proc.stderr.read() if proc.stderr else ""
-        if proc.returncode != 0:
-            raise RuntimeError(f"compiling ropearm_{name}.c failed:\n{err[-4000:]}")
-    loop_obj = out_dir / "ropearm_loop.o"
-    shutil.copy(CSRC / "ropearm_loop.c", out_dir / "ropearm_loop.c")
-    subprocess.run(
-        [
-            cc,
-            "-O2",
-            "-fPIC",
-            *(["-DRA_WITH_JVP"] if "ode_jvp" in generated else []),
-            "-I",
-            str(out_dir),
-            "-c",
-            str(out_dir / "ropearm_loop.c"),
-            "-o",
-            str(loop_obj),
-        ],
-        check=True,
-        capture_output=True,
-        text=True,
-    )
-    subprocess.run(
-        [cc, "-shared", "-o", str(out_dir / LIB_NAME), *map(str, objs), str(loop_obj), "-lm"],
-        check=True,
-        capture_output=True,
-        text=True,
-    )
-    loop_obj.unlink()  # the generated objects stay: FMU builds link them again
+    objects = compile_objects([*jobs, loop], progress, "compile", expected)
+    link_shared(objects, out_dir / LIB_NAME)
+    loop.obj.unlink()  # the generated objects stay: FMU builds link them again
     return time.perf_counter() - t0
 
 
@@ -162,7 +138,7 @@ def build_library(top: Topology, progress: Progress | None = None) -> BuiltLibra
                 {
                     "key": key,
                     "topology": top.to_dict(),
-                    "cflags": CFLAGS,
+                    "cflags": {k: list(v) for k, v in FLAGS.items()},
                     "cc": cc,
                     "build_s": time.perf_counter() - t0,
                 }

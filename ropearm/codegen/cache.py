@@ -1,9 +1,10 @@
 """Per-user cache of compiled model libraries, keyed by a content hash.
 
 The key hashes everything the library is made from: the topology, the source of the code
-that builds the expression graph and of the C loop, the CasADi version, and the compiler
-with its flags. The cache lives in ``$ROPEARM_CACHE_DIR`` if set, else
-``$XDG_CACHE_HOME/ropearm`` (default ``~/.cache/ropearm``).
+that builds the expression graph and compiles it (``compile.py``, with the flags), of the C
+loop and its header, the CasADi version, and the compiler with its flags. The cache lives in
+``$ROPEARM_CACHE_DIR`` if set, else ``$XDG_CACHE_HOME/ropearm`` (default
+``~/.cache/ropearm``).
 """
 
 from __future__ import annotations
@@ -19,8 +20,9 @@ from pathlib import Path
 import casadi
 
 PACKAGE_DIR = Path(__file__).resolve().parent.parent
-# the files that determine the generated library (not its Python binding)
-SOURCE_GLOBS = ("dynamics/*.py", "codegen/build.py", "codegen/csrc/*")
+# the files that determine the generated library (not its Python binding): the expression
+# graph, the build, the compile path with its flags, the loop's C and its header
+SOURCE_GLOBS = ("dynamics/*.py", "codegen/build.py", "codegen/compile.py", "codegen/csrc/*")
 
 
 def cache_dir() -> Path:

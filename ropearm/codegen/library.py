@@ -1,5 +1,8 @@
 """ctypes binding of a compiled model library (generated functions and the C time loop).
 
+The signatures and status codes come from the loop's header ``csrc/ropearm_loop.h`` (parsed
+by :mod:`.contract`): nothing here repeats them.
+
 Calls release the GIL (ctypes does so for every foreign call), and the C side keeps no global
 mutable state, so one :class:`CompiledLibrary` serves many threads at once.
 """
@@ -11,17 +14,13 @@ from pathlib import Path
 
 import numpy as np
 
+from .contract import JACOBIAN_MACRO, LOOP, STATUS_TEXT, LoopStatus
+
 _D = ctypes.POINTER(ctypes.c_double)
 _L = ctypes.POINTER(ctypes.c_long)
 
-STATUS = {
-    0: "ok",
-    1: "non-finite state",
-    2: "energy limit exceeded",
-    3: "malformed signal table",
-    4: "out of memory",
-    5: "Newton iterations did not converge",
-}
+#: status code of the C loop -> text (from csrc/ropearm_loop.h, see contract.py)
+STATUS = STATUS_TEXT
 
 
 def _ptr(a: np.ndarray):
@@ -42,58 +41,15 @@ class CompiledLibrary:
         self.path = Path(path)
         lib = ctypes.CDLL(str(self.path))
         self._lib = lib
-        for name in ("ropearm_n_x", "ropearm_n_u", "ropearm_n_p", "ropearm_n_d", "ropearm_n_y"):
-            getattr(lib, name).restype = ctypes.c_int
+        # argtypes and restype of every function from the header (contract.py)
+        self.functions = LOOP.bind(lib)  # the names of the header's functions in this library
+        self.has_jacobian = LOOP.optional(JACOBIAN_MACRO) <= self.functions
         self.nx, self.nu = lib.ropearm_n_x(), lib.ropearm_n_u()
         self.np, self.nd, self.ny = lib.ropearm_n_p(), lib.ropearm_n_d(), lib.ropearm_n_y()
-        lib.ropearm_eval_derived.argtypes = [_D, _D]
-        lib.ropearm_eval_ode.argtypes = [_D, _D, _D, _D, _D]
-        lib.ropearm_eval_outputs.argtypes = [_D, _D, _D, _D, _D]
-        lib.ropearm_eval_inputs.argtypes = [_D, ctypes.c_long, ctypes.c_long, ctypes.c_double, _D]
-        lib.ropearm_integrate.argtypes = [
-            _D,
-            _D,
-            _D,
-            ctypes.c_double,
-            ctypes.c_double,
-            ctypes.c_long,
-            ctypes.c_long,
-            _D,
-            ctypes.c_long,
-            ctypes.c_long,
-            ctypes.c_int,
-            _D,
-            _D,
-            _D,
-            ctypes.c_double,
-            _D,
-            _D,
-            _D,
-            _L,
-            _D,
-        ]
-        self.has_jacobian = hasattr(lib, "ropearm_eval_jvp")
-        if self.has_jacobian:
-            lib.ropearm_eval_jvp.argtypes = [_D, _D, _D, _D, _D, _D]
-            lib.ropearm_eval_jvp.restype = ctypes.c_int
-            lib.ropearm_integrate_implicit.argtypes = [
-                _D, _D, _D, ctypes.c_double, ctypes.c_double, ctypes.c_long, ctypes.c_long,
-                _D, ctypes.c_long, ctypes.c_long, ctypes.c_double, ctypes.c_double,
-                ctypes.c_int, ctypes.c_double, _D, _D, _D, _L, _D, _L,
-            ]  # fmt: skip
-            lib.ropearm_integrate_implicit.restype = ctypes.c_int
-        for name in (
-            "ropearm_eval_derived",
-            "ropearm_eval_ode",
-            "ropearm_eval_outputs",
-            "ropearm_eval_inputs",
-            "ropearm_integrate",
-        ):
-            getattr(lib, name).restype = ctypes.c_int
 
     def _check(self, status: int, what: str) -> None:
-        if status != 0:
-            raise RuntimeError(f"{what}: {STATUS.get(status, status)}")
+        if status != LoopStatus.OK:
+            raise RuntimeError(f"{what}: {STATUS_TEXT.get(status, status)}")
 
     def derived(self, p: np.ndarray) -> np.ndarray:
         p = _f64(p, self.np, "p")

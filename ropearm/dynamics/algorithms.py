@@ -19,54 +19,46 @@ from .chain import Chain, ChainState
 SX = ca.SX
 
 
-def _zero_inertia():
-    z = SX.zeros(3, 3)
-    return (z, z, z)
-
-
-def _bias_wrenches(chain: Chain, cs: ChainState, fn, ff):
-    """``v x* I v - f_ext`` of every node."""
+def _bias_wrenches(chain: Chain, cs: ChainState, fn: list, ff: list) -> tuple[list, list]:
+    """``v x* I v - f_ext`` of every node (node coordinates, about the node origin)."""
     pn, pf = [], []
     for i in range(chain.n_nodes):
-        if chain.inertia[i] is None:
+        body = chain.inertia[i]
+        if body is None:
             pn.append(-fn[i])
             pf.append(-ff[i])
         else:
-            hn, hf = sp.inertia_times(chain.inertia[i], cs.w[i], cs.v[i])
+            hn, hf = body.times(cs.w[i], cs.v[i])
             bn, bf = sp.cross_force(cs.w[i], cs.v[i], hn, hf)
             pn.append(bn - fn[i])
             pf.append(bf - ff[i])
     return pn, pf
 
 
-def aba(chain: Chain, cs: ChainState, fn, ff, tau) -> SX:
-    """dv/dt of the whole system (platform linear, angular acceleration, joint accelerations)."""
+def aba(chain: Chain, cs: ChainState, fn: list, ff: list, tau: list) -> SX:
+    """dv/dt of the whole system (platform linear, angular acceleration in the platform frame,
+    joint accelerations), for body wrenches ``(fn, ff)`` and joint forces ``tau``."""
     nodes, nn = chain.nodes, chain.n_nodes
-    ia = [chain.inertia[i] if chain.inertia[i] is not None else _zero_inertia() for i in range(nn)]
+    ia = [sp.ArticulatedInertia.of_body(chain.inertia[i]) for i in range(nn)]
     pn, pf = _bias_wrenches(chain, cs, fn, ff)
     ua, ub, dd, uu = [None] * nn, [None] * nn, [None] * nn, [None] * nn
     for i in reversed(range(1, nn)):
         nd = nodes[i]
-        a_, b_, c_ = ia[i]
         ax = nd.axis
-        ua[i] = a_[:, ax]
-        ub[i] = b_[ax, :].T
-        dd[i] = a_[ax, ax]
+        ua[i], ub[i] = ia[i].times_axis(ax)
+        dd[i] = ua[i][ax]
         uu[i] = tau[nd.joint] - pn[i][ax]
         inv_d = 1.0 / dd[i]
-        a2 = sp.sym_from_upper(a_ - inv_d * ca.mtimes(ua[i], ua[i].T))
-        b2 = b_ - inv_d * ca.mtimes(ua[i], ub[i].T)
-        c2 = sp.sym_from_upper(c_ - inv_d * ca.mtimes(ub[i], ub[i].T))
+        projected = ia[i].minus_outer(ua[i], ub[i], inv_d)
         gain = uu[i] * inv_d
-        n2 = pn[i] + ca.mtimes(a2, cs.cw[i]) + ca.mtimes(b2, cs.cv[i]) + ua[i] * gain
-        f2 = pf[i] + ca.mtimes(b2.T, cs.cw[i]) + ca.mtimes(c2, cs.cv[i]) + ub[i] * gain
-        ip = sp.inertia_to_parent((a2, b2, c2), cs.rj[i], nd.offset)
-        ia[nd.parent] = sp.add_inertia(ia[nd.parent], ip)
+        cn, cf = projected.times(cs.cw[i], cs.cv[i])
+        n2 = pn[i] + cn + ua[i] * gain
+        f2 = pf[i] + cf + ub[i] * gain
+        ia[nd.parent] = ia[nd.parent] + projected.to_parent(cs.rj[i], nd.offset)
         np_, fp_ = sp.force_to_parent(n2, f2, cs.rj[i], nd.offset)
         pn[nd.parent] = pn[nd.parent] + np_
         pf[nd.parent] = pf[nd.parent] + fp_
-    a0, b0, c0 = ia[0]
-    aw, av = sp.cholesky_solve6(a0, b0, c0, -pn[0], -pf[0])
+    aw, av = ia[0].solve(-pn[0], -pf[0])
     acc_w, acc_v = [aw] + [None] * (nn - 1), [av] + [None] * (nn - 1)
     qdd = [None] * chain.top.n_joints
     for i in range(1, nn):
@@ -81,7 +73,7 @@ def aba(chain: Chain, cs: ChainState, fn, ff, tau) -> SX:
     return ca.vertcat(av, aw, *qdd)
 
 
-def rnea_bias(chain: Chain, cs: ChainState, fn, ff, tau) -> SX:
+def rnea_bias(chain: Chain, cs: ChainState, fn: list, ff: list, tau: list) -> SX:
     """``b = Q - C(q, v)``: minus the generalized force that zero acceleration would need."""
     nodes, nn = chain.nodes, chain.n_nodes
     fw_n, fw_f = [None] * nn, [None] * nn
@@ -92,8 +84,9 @@ def rnea_bias(chain: Chain, cs: ChainState, fn, ff, tau) -> SX:
         acc_w[i], acc_v[i] = wi + cs.cw[i], vi + cs.cv[i]
     pn, pf = _bias_wrenches(chain, cs, fn, ff)
     for i in range(nn):
-        if chain.inertia[i] is not None:
-            an, af = sp.inertia_times(chain.inertia[i], acc_w[i], acc_v[i])
+        body = chain.inertia[i]
+        if body is not None:
+            an, af = body.times(acc_w[i], acc_v[i])
             pn[i], pf[i] = pn[i] + an, pf[i] + af
         fw_n[i], fw_f[i] = pn[i], pf[i]
     gen = [None] * chain.top.n_joints
@@ -107,28 +100,34 @@ def rnea_bias(chain: Chain, cs: ChainState, fn, ff, tau) -> SX:
     return ca.vertcat(SX.zeros(6, 1), *tau) - needed
 
 
+def composite_inertias(chain: Chain, cs: ChainState) -> list[sp.SpatialInertia]:
+    """The composite rigid-body inertia of every node's subtree (node coordinates, about the
+    node origin)."""
+    nodes, nn = chain.nodes, chain.n_nodes
+    ic = [chain.inertia[i] or sp.SpatialInertia.zero() for i in range(nn)]
+    for i in reversed(range(1, nn)):
+        nd = nodes[i]
+        ic[nd.parent] = ic[nd.parent] + ic[i].to_parent(cs.rj[i], nd.offset)
+    return ic
+
+
 def crba(chain: Chain, cs: ChainState) -> list[list]:
     """The mass matrix as a list of rows of SX scalars (symmetric entries shared)."""
     nodes, nn = chain.nodes, chain.n_nodes
     nv = 6 + chain.top.n_joints
-    ic = [chain.inertia[i] if chain.inertia[i] is not None else _zero_inertia() for i in range(nn)]
-    for i in reversed(range(1, nn)):
-        nd = nodes[i]
-        ic[nd.parent] = sp.add_inertia(
-            ic[nd.parent], sp.inertia_to_parent(ic[i], cs.rj[i], nd.offset)
-        )
+    ic = composite_inertias(chain, cs)
     m = [[SX(0.0)] * nv for _ in range(nv)]
-    a0, b0, c0 = ic[0]
+    rot0, hx0, mass0 = ic[0].blocks()
     for r in range(3):
         for c in range(3):
-            m[r][c] = c0[r, c]
-            m[r][c + 3] = b0[c, r]
-            m[r + 3][c] = b0[r, c]
-            m[r + 3][c + 3] = a0[r, c]
+            m[r][c] = mass0[r, c]
+            m[r][c + 3] = hx0[c, r]
+            m[r + 3][c] = hx0[r, c]
+            m[r + 3][c + 3] = rot0[r, c]
     for i in range(1, nn):
         nd = nodes[i]
         col = 6 + nd.joint
-        fn, ff = ic[i][0][:, nd.axis], ic[i][1][nd.axis, :].T
+        fn, ff = ic[i].times_axis(nd.axis)
         m[col][col] = fn[nd.axis]
         j = i
         while nodes[j].parent >= 0:

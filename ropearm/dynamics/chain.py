@@ -29,6 +29,16 @@ class Node:
     fixed_rot: SX | None
 
 
+def derived_inertia(derive: DerivedParameters, body: sp.SpatialInertia) -> sp.SpatialInertia:
+    """``body`` (parameter-only expressions) with its 10 distinct numbers as derived
+    parameters."""
+    rot = body.rotational
+    upper = ca.vertcat(rot[0, 0], rot[1, 1], rot[2, 2], rot[0, 1], rot[0, 2], rot[1, 2])
+    return sp.SpatialInertia(
+        derive(body.mass), derive(body.first_moment), sp.sym_from6(derive(upper))
+    )
+
+
 def link_node(body: int) -> int:
     """Chain node of body ``body`` (0 platform, k link k)."""
     return 2 * body
@@ -75,36 +85,42 @@ class Chain:
     def n_nodes(self) -> int:
         return len(self.nodes)
 
-    def _inertias(self, derive: DerivedParameters) -> list:
-        """Spatial inertias at the node origins (None for the massless crosses)."""
+    def _inertias(self, derive: DerivedParameters) -> list[sp.SpatialInertia | None]:
+        """Spatial inertias at the node origins in node coordinates (None for the massless
+        crosses), as derived parameters."""
         par, top = self.par, self.top
-
-        def derived(mass, com, inertia_com):
-            a, _b, c = sp.rigid_inertia(mass, com, inertia_com)
-            return sp.sym_from_upper(derive(a)), sp.skew(derive(mass * com)), derive(c)
-
-        inertia = [None] * self.n_nodes
-        inertia[0] = derived(
-            par["platform.mass"], par["platform.com"], sp.sym_from6(par["platform.inertia"])
+        inertia: list[sp.SpatialInertia | None] = [None] * self.n_nodes
+        inertia[0] = derived_inertia(
+            derive,
+            sp.SpatialInertia.from_com(
+                par["platform.mass"], par["platform.com"], sp.sym_from6(par["platform.inertia"])
+            ),
         )
         for k in range(top.n_links):
             mass, com = par["links.mass"][k], par["links.com"][k]
             icom = sp.sym_from6(par["links.inertia"][k])
             if link_node(k + 1) == self.last:
-                # the tip is rigidly part of the last link: one composite body
-                mt, ct = par["tip.mass"], self.tip_origin + par["tip.com"]
-                mtot = mass + mt
-                cc = (mass * com + mt * ct) / mtot
-                dl, dt = com - cc, ct - cc
-                icom = (
-                    icom
-                    + sp.sym_from6(par["tip.inertia"])
-                    + mass * (ca.dot(dl, dl) * SX.eye(3) - ca.mtimes(dl, dl.T))
-                    + mt * (ca.dot(dt, dt) * SX.eye(3) - ca.mtimes(dt, dt.T))
-                )
-                mass, com = mtot, cc
-            inertia[link_node(k + 1)] = derived(mass, com, icom)
+                mass, com, icom = self._with_tip(mass, com, icom)
+            inertia[link_node(k + 1)] = derived_inertia(
+                derive, sp.SpatialInertia.from_com(mass, com, icom)
+            )
         return inertia
+
+    def _with_tip(self, mass, com: SX, icom: SX) -> tuple[SX, SX, SX]:
+        """Mass (kg), centre of mass (m, link frame) and inertia about it (kg*m^2) of the last
+        link with the tip, which is rigidly part of it: one composite body."""
+        par = self.par
+        mt, ct = par["tip.mass"], self.tip_origin + par["tip.com"]
+        mtot = mass + mt
+        cc = (mass * com + mt * ct) / mtot
+        dl, dt = com - cc, ct - cc
+        icom = (
+            icom
+            + sp.sym_from6(par["tip.inertia"])
+            + mass * (ca.dot(dl, dl) * SX.eye(3) - ca.mtimes(dl, dl.T))
+            + mt * (ca.dot(dt, dt) * SX.eye(3) - ca.mtimes(dt, dt.T))
+        )
+        return mtot, cc, icom
 
     def joint_rotations(self, angles) -> list:
         rj = [None]

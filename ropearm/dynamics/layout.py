@@ -117,9 +117,9 @@ def parameter_layout(top: Topology) -> Layout:
 
     Inertias are packed as (xx, yy, zz, xy, xz, yz) about the centre of mass in the body's
     frame; ``mount.rotation`` is the 3x3 rotation (row major) of joint 1's frame in the platform
-    frame at zero angles; ``ropes.law`` is 0 for the paper's law and 1 for Hooke's;
-    ``stabilization.alpha``/``beta`` are the Baumgarte gains (1/s, 1/s^2) of the expansion
-    formulation.
+    frame at zero angles; ``stabilization.alpha``/``beta`` are the Baumgarte gains (1/s,
+    1/s^2) of the expansion formulation. The elasticity laws are not parameters: they belong
+    to the topology (:attr:`Topology.laws`).
     """
     n, g, nr = top.n_links, top.n_groups, top.n_ropes
     npts = sum(len(b) for b in top.rope_bodies)
@@ -147,7 +147,6 @@ def parameter_layout(top: Topology) -> Layout:
             ("ropes.youngs_modulus", (nr,)),
             ("ropes.area", (nr,)),
             ("ropes.pretension", (nr,)),
-            ("ropes.law", (nr,)),
             ("ropes.velocity_eps", (nr,)),
             ("ropes.points", (npts, 3)),
             ("ropes.friction", (max(nint, 0),)),
@@ -209,6 +208,11 @@ def pack_parameters(
     from .rotations import quat_to_matrix
 
     top = top or Topology.of(model)
+    if top.laws != tuple(r.law for r in model.driving_ropes):
+        raise ValueError(
+            "topology: its elasticity laws differ from the description's; make the topology "
+            "from this description (Topology.of)"
+        )
     links = model.links
     conn = [g.connecting_rope for g in model.groups]
     ropes = model.driving_ropes
@@ -234,7 +238,6 @@ def pack_parameters(
         "ropes.youngs_modulus": [r.youngs_modulus_pa for r in ropes],
         "ropes.area": [r.area_m2 for r in ropes],
         "ropes.pretension": [r.pretension_n for r in ropes],
-        "ropes.law": [0.0 if r.law == "paper" else 1.0 for r in ropes],
         "ropes.velocity_eps": [r.velocity_eps_m_s for r in ropes],
         "ropes.points": [p.position_m for r in ropes for p in r.points] or np.zeros((0, 3)),
         "ropes.friction": [f for r in ropes for f in r.friction],

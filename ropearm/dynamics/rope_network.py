@@ -13,13 +13,13 @@ joint needs only the joint's relative pose, never world coordinates. Two tension
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import casadi as ca
 
 from .chain import Chain, ChainState, link_node
 from .derived import DerivedParameters
-from .ropes import regularised_angle, rope_tensions, unstretched_length
+from .ropes import capstan_coefficients, regularised_angle, rope_tensions, unstretched_length
 
 SX = ca.SX
 
@@ -29,8 +29,109 @@ class RopeForces:
     tensions: list  # every division of every rope, from the motor (N)
     lengths: list  # path length of every rope (m)
     energy: SX  # elastic energy (J), or T_1 l for prescribed tensions
-    wrench_n: list  # moment on every node (node frame, about its origin)
-    wrench_f: list  # force on every node (node frame)
+    wrench_n: list  # moment on every node (node frame, about its origin; N*m)
+    wrench_f: list  # force on every node (node frame; N)
+
+
+@dataclass
+class RopePath:
+    """The divisions of one rope at one state, division j from point j-1 to point j.
+
+    ``u_start[j-1]``/``u_end[j-1]``: unit vector of division j in the frame of its start and
+    end body; ``lengths`` (m); ``ldots``: length rates (m/s, only with capstan friction);
+    ``straight``: the path length at the straight configuration (m, parameters only);
+    ``u_inner``: parameter-only unit vectors of the divisions inside one body, by j.
+    """
+
+    u_start: list = field(default_factory=list)
+    u_end: list = field(default_factory=list)
+    lengths: list = field(default_factory=list)
+    ldots: list = field(default_factory=list)
+    straight: SX = field(default_factory=lambda: SX(0.0))
+    u_inner: dict = field(default_factory=dict)
+
+
+def rope_path(
+    chain: Chain, cs: ChainState, bodies, locs, derive: DerivedParameters, zero_rj: list
+) -> RopePath:
+    """Division geometry of a rope through ``bodies`` at the points ``locs`` (body frames)."""
+    path = RopePath()
+    for j in range(1, len(bodies)):
+        b0, b1 = bodies[j - 1], bodies[j]
+        rel = chain.body_to_body(cs.rj, b0, b1)
+        if rel is None:  # inside one body: a derived constant
+            d = locs[j] - locs[j - 1]
+            path.u_inner[j] = d / ca.norm_2(d)
+            path.u_start.append(derive(path.u_inner[j]))
+            path.u_end.append(path.u_start[-1])
+            path.lengths.append(derive(ca.norm_2(d)))
+            path.ldots.append(SX(0.0))
+            path.straight = path.straight + ca.norm_2(d)
+            continue
+        rel0 = chain.body_to_body(zero_rj, b0, b1)
+        rot, pos = rel
+        d = pos + ca.mtimes(rot, locs[j]) - locs[j - 1]
+        lj = ca.sqrt(ca.dot(d, d))
+        uj = d * (1.0 / lj)
+        path.straight = path.straight + ca.norm_2(
+            rel0[1] + ca.mtimes(rel0[0], locs[j]) - locs[j - 1]
+        )
+        path.u_start.append(uj)
+        path.u_end.append(ca.mtimes(rot.T, uj))
+        path.lengths.append(lj)
+        if chain.top.capstan:
+            n0, n1 = link_node(b0), link_node(b1)
+            v0 = cs.v[n0] + ca.cross(cs.w[n0], locs[j - 1])
+            v1 = cs.v[n1] + ca.cross(cs.w[n1], locs[j])
+            path.ldots.append(ca.dot(path.u_end[-1], v1) - ca.dot(uj, v0))
+    return path
+
+
+def capstan_inputs(
+    path: RopePath, bodies, drive_rate, mode: str, par: dict, r: int, derive: DerivedParameters
+) -> dict:
+    """Angles (rad), sliding speeds towards the motor (m/s), friction coefficients and the
+    speed regularisation (m/s) at the interior points of rope ``r``."""
+    n_div = len(bodies) - 1
+    slides = []
+    if mode == "elastic":
+        slide = drive_rate
+        for j in range(1, n_div):
+            slide = slide + path.ldots[j - 1]
+            slides.append(slide)
+    else:
+        slide = SX(0.0)
+        for j in reversed(range(1, n_div)):
+            slide = slide - path.ldots[j]
+            slides.insert(0, slide)
+    angles = []
+    for j in range(1, n_div):
+        if bodies[j - 1] == bodies[j] == bodies[j + 1]:
+            u, w = path.u_inner[j], path.u_inner[j + 1]
+            angles.append(derive(regularised_angle(u, w, par["angle_eps"])))
+        else:
+            angles.append(regularised_angle(path.u_end[j - 1], path.u_start[j], par["angle_eps"]))
+    return {
+        "angles": angles,
+        "slides": slides,
+        "friction": par["ropes.friction"][r],
+        "v_eps": par["ropes.velocity_eps"][r],
+    }
+
+
+def add_division_forces(rope_n: list, rope_f: list, bodies, locs, path: RopePath, tj) -> None:
+    """Add the pull ``T_j u_j`` of every division on its two end bodies to the node wrenches
+    (node frame, about the node origin)."""
+    for j in range(1, len(bodies)):
+        if bodies[j - 1] == bodies[j]:
+            continue  # internal to one body: equal and opposite, no net wrench
+        i0, i1 = link_node(bodies[j - 1]), link_node(bodies[j])
+        f0 = tj[j - 1] * path.u_start[j - 1]
+        f1 = -tj[j - 1] * path.u_end[j - 1]
+        rope_f[i0] += f0
+        rope_n[i0] += ca.cross(locs[j - 1], f0)
+        rope_f[i1] += f1
+        rope_n[i1] += ca.cross(locs[j], f1)
 
 
 def rope_forces(
@@ -42,7 +143,8 @@ def rope_forces(
     channel_rate,
     mode: str,
 ) -> RopeForces:
-    """Forces of all driving ropes; ``channel[r]`` is l_drive (elastic) or T_1 (tension)."""
+    """Forces of all driving ropes; ``channel[r]`` is l_drive (m, ``elastic``) or T_1 (N,
+    ``tension``), ``channel_rate[r]`` its rate."""
     top = chain.top
     nn = chain.n_nodes
     zero_rj = chain.straight_rotations()
@@ -51,95 +153,35 @@ def rope_forces(
     rope_f = [SX.zeros(3, 1) for _ in range(nn)]
     for r, bodies in enumerate(top.rope_bodies):
         locs = par["ropes.points"][r]
-        ea = par["ropes.youngs_modulus"][r] * par["ropes.area"][r]
-        n_div = len(bodies) - 1
-        u_start, u_end, lengths, ldots, straight = [], [], [], [], SX(0.0)
-        u_raw = {}  # parameter-only unit vectors of divisions inside one body
-        for j in range(1, n_div + 1):
-            b0, b1 = bodies[j - 1], bodies[j]
-            rel = chain.body_to_body(cs.rj, b0, b1)
-            if rel is None:
-                d = locs[j] - locs[j - 1]
-                u_raw[j] = d / ca.norm_2(d)
-                u_start.append(derive(u_raw[j]))
-                u_end.append(u_start[-1])
-                lengths.append(derive(ca.norm_2(d)))
-                ldots.append(SX(0.0))
-                straight = straight + ca.norm_2(d)
-                continue
-            rel0 = chain.body_to_body(zero_rj, b0, b1)
-            rot, pos = rel
-            d = pos + ca.mtimes(rot, locs[j]) - locs[j - 1]
-            lj = ca.sqrt(ca.dot(d, d))
-            uj = d * (1.0 / lj)
-            straight = straight + ca.norm_2(rel0[1] + ca.mtimes(rel0[0], locs[j]) - locs[j - 1])
-            u_start.append(uj)
-            u_end.append(ca.mtimes(rot.T, uj))
-            lengths.append(lj)
-            if top.capstan:
-                n0, n1 = link_node(b0), link_node(b1)
-                v0 = cs.v[n0] + ca.cross(cs.w[n0], locs[j - 1])
-                v1 = cs.v[n1] + ca.cross(cs.w[n1], locs[j])
-                ldots.append(ca.dot(u_end[-1], v1) - ca.dot(uj, v0))
-        kwargs = {}
-        if top.capstan:
-            angs, slides = [], []
-            if mode == "elastic":
-                slide = channel_rate[r]
-                for j in range(1, n_div):
-                    slide = slide + ldots[j - 1]
-                    slides.append(slide)
-            else:
-                slide = SX(0.0)
-                for j in reversed(range(1, n_div)):
-                    slide = slide - ldots[j]
-                    slides.insert(0, slide)
-            for j in range(1, n_div):
-                if bodies[j - 1] == bodies[j] == bodies[j + 1]:
-                    ang = derive(regularised_angle(u_raw[j], u_raw[j + 1], par["angle_eps"]))
-                else:
-                    ang = regularised_angle(u_end[j - 1], u_start[j], par["angle_eps"])
-                angs.append(ang)
-            kwargs = {
-                "angles": angs,
-                "slides": slides,
-                "friction": par["ropes.friction"][r],
-                "v_eps": par["ropes.velocity_eps"][r],
-            }
+        path = rope_path(chain, cs, bodies, locs, derive, zero_rj)
+        kwargs = (
+            capstan_inputs(path, bodies, channel_rate[r], mode, par, r, derive)
+            if top.capstan
+            else {}
+        )
         if mode == "elastic":
-            l0 = derive(
-                unstretched_length(straight, ea, par["ropes.pretension"][r], par["ropes.law"][r])
-            )
+            ea = par["ropes.youngs_modulus"][r] * par["ropes.area"][r]
+            law = top.laws[r]
+            l0 = derive(unstretched_length(path.straight, ea, par["ropes.pretension"][r], law))
             tj, length, e = rope_tensions(
-                lengths, ea=ea, l0=l0, law=par["ropes.law"][r], l_drive=channel[r], **kwargs
+                path.lengths, ea=ea, l0=l0, law=law, l_drive=channel[r], **kwargs
             )
         else:
-            tj, length, e = prescribed_tensions(lengths, channel[r], **kwargs)
+            tj, length, e = prescribed_tensions(path.lengths, channel[r], **kwargs)
         tensions.extend(tj)
         lengths_out.append(length)
         energy = energy + e
-        for j in range(1, n_div + 1):
-            if bodies[j - 1] == bodies[j]:
-                continue  # internal to one body: equal and opposite, no net wrench
-            i0, i1 = link_node(bodies[j - 1]), link_node(bodies[j])
-            f0 = tj[j - 1] * u_start[j - 1]
-            f1 = -tj[j - 1] * u_end[j - 1]
-            rope_f[i0] += f0
-            rope_n[i0] += ca.cross(locs[j - 1], f0)
-            rope_f[i1] += f1
-            rope_n[i1] += ca.cross(locs[j], f1)
+        add_division_forces(rope_n, rope_f, bodies, locs, path, tj)
     return RopeForces(tensions, lengths_out, energy, rope_n, rope_f)
 
 
-def prescribed_tensions(lengths, t1, angles=None, slides=None, friction=None, v_eps=None):
-    """Tensions of a rigid rope with motor tension ``t1`` (a rope only pulls: max(t1, 0))."""
+def prescribed_tensions(
+    lengths, t1, angles=None, slides=None, friction=None, v_eps=None
+) -> tuple[list, SX, SX]:
+    """Tensions (N) of a rigid rope with motor tension ``t1`` (a rope only pulls: max(t1, 0)),
+    its path length (m) and the potential ``T_1 l`` (J) of the constant tension."""
     n = len(lengths)
     length = sum(lengths[1:], lengths[0])
     t1 = ca.fmax(t1, 0.0)
-    coeff = [SX(1.0)]
-    if angles is not None:
-        for j in range(n - 1):
-            coeff.append(coeff[-1] * ca.exp(-friction[j] * ca.tanh(slides[j] / v_eps) * angles[j]))
-    else:
-        coeff = coeff * n
+    coeff = capstan_coefficients(n, angles, slides, friction, v_eps)
     return [coeff[j] * t1 for j in range(n)], length, t1 * length

@@ -9,6 +9,8 @@ from X_(j-1) to X_j with length l_j and unit vector u_j:
   sum_(i<=j) dl_i/dt`` (rope material speed seen from the motor side; strain rates neglected);
 * capstan: ``T_(j+1) = T_j exp(s_j theta_j)``, ``s_j = -mu_j tanh(v_j / v_eps)``, so
   ``T_j = c_j T_1``;
+* the elasticity law (:class:`~ropearm.model.description.ElasticityLaw`) is fixed by the
+  topology, so the graph holds the chosen law only;
 * paper law: ``sum_j T_j l_j / (E A) = l + l_drive - l0`` so ``T_1 = E A max(D, 0) / sum_j
   c_j l_j``, D = l + l_drive - l0; Hooke's law: the unstretched division lengths are
   ``l_j l0 / l`` which gives ``T_1 = E A max(D, 0) l / (l0 sum_j c_j l_j)`` (``T = E A D /
@@ -26,6 +28,8 @@ from __future__ import annotations
 
 import casadi as ca
 
+from ..model.description import ElasticityLaw
+
 SX = ca.SX
 
 
@@ -35,40 +39,71 @@ def regularised_angle(u: SX, w: SX, eps) -> SX:
     return ca.atan2(ca.sqrt(ca.dot(cr, cr) + eps * eps) - eps, ca.dot(u, w))
 
 
-def unstretched_length(straight_length, ea, pretension, law) -> SX:
-    """l0 (m) from the pretension T0 (N) at the straight configuration."""
+def unstretched_length(straight_length, ea, pretension, law: ElasticityLaw) -> SX:
+    """l0 (m) from the pretension T0 (N) at the straight configuration of path length
+    ``straight_length`` (m); ``ea`` the axial stiffness E A (N)."""
     strain0 = pretension / ea
-    return ca.if_else(
-        law > 0.5, straight_length / (1.0 + strain0), straight_length * (1.0 - strain0)
-    )
+    if law is ElasticityLaw.HOOKE:
+        return straight_length / (1.0 + strain0)
+    return straight_length * (1.0 - strain0)
+
+
+def capstan_coefficients(n: int, angles, slides, friction, v_eps) -> list:
+    """``c_j = T_j / T_1`` (from the motor) of a rope with ``n`` divisions: the capstan law at
+    every interior point, with the sign of the sliding speed regularised by tanh; all 1
+    without friction (``angles`` None)."""
+    if angles is None:
+        return [SX(1.0)] * n
+    coeff = [SX(1.0)]
+    for j in range(n - 1):
+        s = -friction[j] * ca.tanh(slides[j] / v_eps)
+        coeff.append(coeff[-1] * ca.exp(s * angles[j]))
+    return coeff
+
+
+def elastic_energy(law: ElasticityLaw, *, ea, l0, length, l_drive, stretch) -> SX:
+    """Elastic energy (J) of a driving rope of path length ``length`` (m) and ``stretch =
+    length + l_drive - l0`` (m): the exact potential of the frictionless ``law``, zero when the
+    rope is slack."""
+    if law is ElasticityLaw.HOOKE:
+        energy = ea * stretch * stretch / (2.0 * l0)
+    else:
+        a = l0 - l_drive
+        energy = ea * (stretch - a * ca.log(length / a))
+    return ca.if_else(stretch > 0, energy, 0.0)
 
 
 def rope_tensions(
-    lengths, *, ea, l0, law, l_drive, angles=None, slides=None, friction=None, v_eps=None
-):
-    """Division tensions (N, from the motor) and elastic energy (J) of one driving rope.
+    lengths,
+    *,
+    ea,
+    l0,
+    law: ElasticityLaw,
+    l_drive,
+    angles=None,
+    slides=None,
+    friction=None,
+    v_eps=None,
+) -> tuple[list, SX, SX]:
+    """Division tensions (N, from the motor), path length (m) and elastic energy (J) of one
+    driving rope with division lengths ``lengths`` (m), axial stiffness ``ea`` (N),
+    unstretched length ``l0`` (m) and motor reel-in ``l_drive`` (m).
 
     ``angles[j]``/``slides[j]``/``friction[j]`` belong to interior point j+1; without them the
     rope is frictionless and every division carries the same tension.
     """
     n = len(lengths)
     length = sum(lengths[1:], lengths[0])
-    if angles is None:
-        coeff = [SX(1.0)] * n
-        weighted = length
-    else:
-        coeff = [SX(1.0)]
-        for j in range(n - 1):
-            s = -friction[j] * ca.tanh(slides[j] / v_eps)
-            coeff.append(coeff[-1] * ca.exp(s * angles[j]))
-        weighted = sum((coeff[j] * lengths[j] for j in range(1, n)), lengths[0])
+    coeff = capstan_coefficients(n, angles, slides, friction, v_eps)
+    weighted = (
+        length if angles is None else sum((coeff[j] * lengths[j] for j in range(1, n)), lengths[0])
+    )
     stretch = length + l_drive - l0
-    t1 = ea * ca.fmax(stretch, 0.0) / weighted * (1.0 + law * (length / l0 - 1.0))
+    t1 = ea * ca.fmax(stretch, 0.0) / weighted
+    if law is ElasticityLaw.HOOKE:  # unstretched division lengths l_j l0 / l
+        t1 = t1 * (length / l0)
     tensions = [coeff[j] * t1 for j in range(n)]
-    a = l0 - l_drive
-    e_paper = ea * (stretch - a * ca.log(length / a))
-    e_hooke = ea * stretch * stretch / (2.0 * l0)
-    energy = ca.if_else(stretch > 0, ca.if_else(law > 0.5, e_hooke, e_paper), 0.0)
+    energy = elastic_energy(law, ea=ea, l0=l0, length=length, l_drive=l_drive, stretch=stretch)
     return tensions, length, energy
 
 

@@ -1,12 +1,21 @@
 """Spatial algebra on CasADi SX in 3x3 blocks (Featherstone's notation, angular part first).
 
-A spatial inertia or articulated inertia is kept as ``(A, B, C)`` with the 6x6 matrix
-``[[A, B], [B^T, C]]`` (A, C symmetric); motion vectors as ``(w, v)``; force vectors as
-``(n, f)``. Symmetric blocks are built from their upper triangle only, so the generated code
-computes each distinct entry once.
+Motion vectors are ``(w, v)`` (angular, linear velocity of the frame origin), force vectors
+``(n, f)`` (moment about the frame origin, force), both in the coordinates of one frame.
+Inertias are typed:
+
+* :class:`SpatialInertia`: a rigid body (or a rigid composite of bodies), by its mass, first
+  moment and rotational inertia about a frame origin (10 numbers);
+* :class:`ArticulatedInertia`: a general symmetric 6x6 ``[[A, B], [B^T, C]]`` (the
+  articulated-body inertias of the ABA).
+
+Symmetric blocks are built from their upper triangle only, so the generated code computes each
+distinct entry once.
 """
 
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 import casadi as ca
 
@@ -30,6 +39,7 @@ def sym_from6(v) -> SX:
 
 
 def skew(r: SX) -> SX:
+    """The cross-product matrix ``[r]x`` of a 3-vector (``[r]x w = r x w``)."""
     return ca.vertcat(
         ca.horzcat(0, -r[2], r[1]), ca.horzcat(r[2], 0, -r[0]), ca.horzcat(-r[1], r[0], 0)
     )
@@ -55,42 +65,19 @@ def quat_to_matrix(q: SX) -> SX:
     )
 
 
-def rigid_inertia(mass, com: SX, inertia_com: SX) -> tuple[SX, SX, SX]:
-    """Spatial inertia about the body origin of a body with CoM ``com`` (body frame)."""
-    cx = skew(com)
-    a = sym_from_upper(inertia_com - mass * ca.mtimes(cx, cx))
-    return a, mass * cx, mass * SX.eye(3)
-
-
-def add_inertia(i1, i2):
-    return (sym_from_upper(i1[0] + i2[0]), i1[1] + i2[1], sym_from_upper(i1[2] + i2[2]))
-
-
-def inertia_to_parent(i, rot: SX, r: SX):
-    """``X^T I X`` for X = child coordinates from parent: ``rot`` is the child's orientation in
-    the parent frame, ``r`` the child's origin in parent coordinates."""
-    a, b, c = i
-    a1 = sym_from_upper(ca.mtimes([rot, a, rot.T]))
-    b1 = ca.mtimes([rot, b, rot.T])
-    c1 = sym_from_upper(ca.mtimes([rot, c, rot.T]))
-    rx = skew(r)
-    rc = ca.mtimes(rx, c1)
-    a2 = sym_from_upper(a1 + ca.mtimes(rx, b1.T) - ca.mtimes(b1, rx) - ca.mtimes(rc, rx))
-    return a2, b1 + rc, c1
-
-
 def force_to_parent(n: SX, f: SX, rot: SX, r: SX) -> tuple[SX, SX]:
+    """A force vector (moment about the child origin, force; child coordinates) in parent
+    coordinates about the parent origin: ``rot`` is the child's orientation in the parent
+    frame, ``r`` the child's origin in parent coordinates."""
     fp = ca.mtimes(rot, f)
     return ca.mtimes(rot, n) + ca.cross(r, fp), fp
 
 
 def motion_to_child(w: SX, v: SX, rot: SX, r: SX) -> tuple[SX, SX]:
+    """A motion vector of the parent frame (parent coordinates, velocity of the parent origin)
+    as seen at the child origin in child coordinates (``rot``, ``r`` as in
+    :func:`force_to_parent`)."""
     return ca.mtimes(rot.T, w), ca.mtimes(rot.T, v + ca.cross(w, r))
-
-
-def inertia_times(i, w: SX, v: SX) -> tuple[SX, SX]:
-    a, b, c = i
-    return ca.mtimes(a, w) + ca.mtimes(b, v), ca.mtimes(b.T, w) + ca.mtimes(c, v)
 
 
 def cross_force(w: SX, v: SX, n: SX, f: SX) -> tuple[SX, SX]:
@@ -129,14 +116,155 @@ def cholesky_solve(mat: list[list], rhs: list) -> list:
     return x
 
 
-def cholesky_solve6(a, b, c, rhs_n: SX, rhs_f: SX) -> tuple[SX, SX]:
-    """Solve ``[[A, B], [B^T, C]] x = rhs`` for a symmetric positive definite 6x6 matrix."""
-    m = [[None] * 6 for _ in range(6)]
-    for i in range(3):
-        for j in range(3):
-            m[i][j] = a[i, j]
-            m[i][j + 3] = b[i, j]
-            m[i + 3][j] = b[j, i]
-            m[i + 3][j + 3] = c[i, j]
-    x = cholesky_solve(m, [rhs_n[0], rhs_n[1], rhs_n[2], rhs_f[0], rhs_f[1], rhs_f[2]])
-    return ca.vertcat(*x[:3]), ca.vertcat(*x[3:])
+def _unit(axis: int) -> SX:
+    e = SX.zeros(3, 1)
+    e[axis] = 1.0
+    return e
+
+
+@dataclass(frozen=True, slots=True)
+class SpatialInertia:
+    """Spatial inertia of a rigid body about the origin of a frame, in that frame's coordinates.
+
+    ``mass`` (kg, 1x1); ``first_moment`` ``h = m c`` (kg*m, 3x1), c the centre of mass in the
+    frame; ``rotational`` (kg*m^2, 3x3 symmetric) the inertia tensor about the frame origin,
+    ``I_o = I_c - m [c]x [c]x``. As a 6x6 matrix (angular part first):
+    ``[[I_o, [h]x], [[h]x^T, m 1]]``.
+    """
+
+    mass: SX
+    first_moment: SX
+    rotational: SX
+
+    @classmethod
+    def from_com(cls, mass, com: SX, inertia_com: SX) -> SpatialInertia:
+        """A body of ``mass`` (kg) with its centre of mass at ``com`` (m) and inertia tensor
+        ``inertia_com`` (kg*m^2) about the centre of mass, all in the frame's coordinates."""
+        cx = skew(com)
+        return cls(SX(mass), mass * com, sym_from_upper(inertia_com - mass * ca.mtimes(cx, cx)))
+
+    @classmethod
+    def zero(cls) -> SpatialInertia:
+        return cls(SX(0.0), SX.zeros(3, 1), SX.zeros(3, 3))
+
+    @property
+    def com(self) -> SX:
+        """Centre of mass (m) in the frame."""
+        return self.first_moment / self.mass
+
+    def blocks(self) -> tuple[SX, SX, SX]:
+        """The 3x3 blocks ``(I_o, [h]x, m 1)`` of the 6x6 matrix."""
+        return self.rotational, skew(self.first_moment), ca.densify(self.mass * SX.eye(3))
+
+    def times(self, w: SX, v: SX) -> tuple[SX, SX]:
+        """``I (w, v)``: the momentum (moment about the origin, linear; kg*m^2/s, kg*m/s) of
+        the body moving with angular velocity ``w`` and origin velocity ``v``."""
+        h = self.first_moment
+        return ca.mtimes(self.rotational, w) + ca.cross(h, v), self.mass * v + ca.cross(w, h)
+
+    def times_axis(self, axis: int) -> tuple[SX, SX]:
+        """``I S`` for the motion subspace ``S = (e_axis, 0)`` of a revolute joint."""
+        return self.rotational[:, axis], ca.cross(_unit(axis), self.first_moment)
+
+    def to_parent(self, rot: SX, r: SX) -> SpatialInertia:
+        """This inertia about the parent frame's origin in parent coordinates: ``rot`` is this
+        frame's orientation in the parent frame, ``r`` (m) its origin in parent coordinates."""
+        hr = ca.mtimes(rot, self.first_moment)
+        rx, hx = skew(r), skew(hr)
+        rotational = (
+            ca.mtimes([rot, self.rotational, rot.T])
+            - ca.mtimes(rx, hx)
+            - ca.mtimes(hx, rx)
+            - self.mass * ca.mtimes(rx, rx)
+        )
+        return SpatialInertia(self.mass, hr + self.mass * r, sym_from_upper(rotational))
+
+    def __add__(self, other: SpatialInertia) -> SpatialInertia:
+        return SpatialInertia(
+            self.mass + other.mass,
+            self.first_moment + other.first_moment,
+            sym_from_upper(self.rotational + other.rotational),
+        )
+
+
+@dataclass(frozen=True, slots=True)
+class ArticulatedInertia:
+    """A symmetric 6x6 inertia ``[[angular, coupling], [coupling^T, linear]]`` about a frame
+    origin, in that frame's coordinates (3x3 blocks; kg*m^2, kg*m, kg): the articulated-body
+    inertia of the ABA, which is not a rigid body's."""
+
+    angular: SX
+    coupling: SX
+    linear: SX
+
+    @classmethod
+    def zero(cls) -> ArticulatedInertia:
+        z = SX.zeros(3, 3)
+        return cls(z, z, z)
+
+    @classmethod
+    def of_body(cls, body: SpatialInertia | None) -> ArticulatedInertia:
+        """The articulated inertia of a lone rigid body (zero for a massless node)."""
+        return cls.zero() if body is None else cls(*body.blocks())
+
+    def times(self, w: SX, v: SX) -> tuple[SX, SX]:
+        """``I (w, v)`` (a force vector)."""
+        a, b, c = self.angular, self.coupling, self.linear
+        return ca.mtimes(a, w) + ca.mtimes(b, v), ca.mtimes(b.T, w) + ca.mtimes(c, v)
+
+    def times_axis(self, axis: int) -> tuple[SX, SX]:
+        """``U = I S`` for the motion subspace ``S = (e_axis, 0)`` of a revolute joint."""
+        return self.angular[:, axis], self.coupling[axis, :].T
+
+    def minus_outer(self, un: SX, uf: SX, scale) -> ArticulatedInertia:
+        """``I - scale U U^T`` with ``U = (un, uf)`` (the ABA's projection ``I - U U^T / D``)."""
+        return ArticulatedInertia(
+            sym_from_upper(self.angular - scale * ca.mtimes(un, un.T)),
+            self.coupling - scale * ca.mtimes(un, uf.T),
+            sym_from_upper(self.linear - scale * ca.mtimes(uf, uf.T)),
+        )
+
+    def to_parent(self, rot: SX, r: SX) -> ArticulatedInertia:
+        """``X^T I X`` for X = child coordinates from parent: ``rot`` is the child's orientation
+        in the parent frame, ``r`` (m) the child's origin in parent coordinates."""
+        a1 = sym_from_upper(ca.mtimes([rot, self.angular, rot.T]))
+        b1 = ca.mtimes([rot, self.coupling, rot.T])
+        c1 = sym_from_upper(ca.mtimes([rot, self.linear, rot.T]))
+        rx = skew(r)
+        rc = ca.mtimes(rx, c1)
+        a2 = sym_from_upper(a1 + ca.mtimes(rx, b1.T) - ca.mtimes(b1, rx) - ca.mtimes(rc, rx))
+        return ArticulatedInertia(a2, b1 + rc, c1)
+
+    def __add__(self, other: ArticulatedInertia) -> ArticulatedInertia:
+        return ArticulatedInertia(
+            sym_from_upper(self.angular + other.angular),
+            self.coupling + other.coupling,
+            sym_from_upper(self.linear + other.linear),
+        )
+
+    def solve(self, rhs_n: SX, rhs_f: SX) -> tuple[SX, SX]:
+        """``(w, v)`` with ``I (w, v) = (rhs_n, rhs_f)`` (I positive definite), by an unrolled
+        Cholesky factorisation."""
+        a, b, c = self.angular, self.coupling, self.linear
+        m = [[None] * 6 for _ in range(6)]
+        for i in range(3):
+            for j in range(3):
+                m[i][j] = a[i, j]
+                m[i][j + 3] = b[i, j]
+                m[i + 3][j] = b[j, i]
+                m[i + 3][j + 3] = c[i, j]
+        x = cholesky_solve(m, [rhs_n[0], rhs_n[1], rhs_n[2], rhs_f[0], rhs_f[1], rhs_f[2]])
+        return ca.vertcat(*x[:3]), ca.vertcat(*x[3:])
+
+
+Inertia = SpatialInertia | ArticulatedInertia
+
+
+def inertia_times(inertia: Inertia, w: SX, v: SX) -> tuple[SX, SX]:
+    """``I (w, v)`` for either kind of inertia (see their ``times``)."""
+    return inertia.times(w, v)
+
+
+def inertia_to_parent(inertia: Inertia, rot: SX, r: SX) -> Inertia:
+    """``inertia`` about the parent origin in parent coordinates (see their ``to_parent``)."""
+    return inertia.to_parent(rot, r)

@@ -19,19 +19,27 @@ composite-rigid-body algorithm and b from recursive Newton-Euler) and ``expansio
 coordinates with Lagrange multipliers; the index-3 constraint is differentiated twice and
 stabilised by Baumgarte's method, ``G a = -alpha G v - beta G q``, and the saddle-point system
 is solved by a Schur complement with CasADi's generated LDL factorisation).
+
+:meth:`SymbolicModel._build` runs the steps in order: full joint coordinates and the chain
+state from the state vector, kinematic rates, external wrenches, rope wrenches,
+connecting-rope torques, the formulation (``aba``, ``reduced`` or ``expansion``), the
+diagnostics (:mod:`.diagnostics`: energies, momenta, centre of mass) and the output vector.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import casadi as ca
 import numpy as np
 
+from . import diagnostics as diag
 from . import spatial as sp
 from .algorithms import aba, crba, rnea_bias
-from .chain import Chain, link_node
+from .chain import Chain, ChainState
 from .derived import DerivedParameters
 from .layout import input_layout, output_layout, parameter_layout, state_layout
-from .rope_network import rope_forces
+from .rope_network import RopeForces, rope_forces
 from .ropes import connecting_springs
 from .topology import Topology
 
@@ -61,11 +69,66 @@ def group_matrix(top: Topology) -> np.ndarray:
     return t
 
 
-def _max_abs(values) -> SX:
-    out = SX(0.0)
-    for v in values:
-        out = ca.fmax(out, ca.fabs(v))
-    return out
+@dataclass
+class BodyWrenches:
+    """Applied (non-inertial) wrench on every chain node: moment about the node origin (N*m)
+    and force (N), node coordinates."""
+
+    n: list
+    f: list
+
+    @classmethod
+    def zeros(cls, n_nodes: int) -> BodyWrenches:
+        return cls(
+            [SX.zeros(3, 1) for _ in range(n_nodes)], [SX.zeros(3, 1) for _ in range(n_nodes)]
+        )
+
+    def add(self, n: list, f: list) -> None:
+        """Add a wrench to every node."""
+        for i in range(len(self.n)):
+            self.n[i] += n[i]
+            self.f[i] += f[i]
+
+
+def external_wrenches(chain: Chain, cs: ChainState, inputs: dict) -> BodyWrenches:
+    """The input wrenches (world frame: platform wrench at the platform origin, tip wrench at
+    the tip frame origin) as node wrenches of the platform and the last link."""
+    w = BodyWrenches.zeros(chain.n_nodes)
+    last = chain.last
+    w.n[0] += ca.mtimes(cs.rw[0].T, inputs["platform_torque"])
+    w.f[0] += ca.mtimes(cs.rw[0].T, inputs["platform_force"])
+    f_tip = ca.mtimes(cs.rw[last].T, inputs["tip_force"])
+    w.n[last] += ca.mtimes(cs.rw[last].T, inputs["tip_torque"]) + ca.cross(chain.tip_origin, f_tip)
+    w.f[last] += f_tip
+    return w
+
+
+def quaternion_rate(quat: SX, omega: SX) -> SX:
+    """dq/dt of the platform quaternion (w, x, y, z) for the body-frame angular velocity."""
+    qw, qx, qy, qz = quat[0], quat[1], quat[2], quat[3]
+    return 0.5 * ca.vertcat(
+        -qx * omega[0] - qy * omega[1] - qz * omega[2],
+        qw * omega[0] + qy * omega[2] - qz * omega[1],
+        qw * omega[1] + qz * omega[0] - qx * omega[2],
+        qw * omega[2] + qx * omega[1] - qy * omega[0],
+    )
+
+
+def reduced_accelerations(top: Topology, mass: list[list], bias: SX) -> SX:
+    """Group-coordinate accelerations of ``T^T M T a_r = T^T b`` (T = :func:`group_matrix`),
+    by an unrolled Cholesky factorisation."""
+    t = group_matrix(top)
+    cols = [np.nonzero(t[:, c])[0] for c in range(t.shape[1])]
+    n = len(cols)
+    m_r = [
+        [sum((mass[i][j] for i in cols[a] for j in cols[b]), SX(0.0)) for b in range(n)]
+        for a in range(n)
+    ]
+    for a in range(n):
+        for b in range(a):
+            m_r[a][b] = m_r[b][a]
+    rhs = [sum((bias[i] for i in cols[a]), SX(0.0)) for a in range(n)]
+    return ca.vertcat(*sp.cholesky_solve(m_r, rhs))
 
 
 class SymbolicModel:
@@ -108,9 +171,35 @@ class SymbolicModel:
         par["ropes.friction"] = fr
         return par
 
+    # ------------------------------------------------------------------ build
+    def _build(self) -> None:
+        """The expression graph, step by step."""
+        par = self._params()
+        self.chain = Chain(self.top, par, self.derive)
+        X = self.x_layout.unpack(self.x)
+        U = self.u_layout.unpack(self.u)
+        self.angles, self.rates = self._full_coordinates(X)
+        self.chain_state = self._chain_state(X)
+        self.kinematic_rates = self._kinematic_rates(X)
+        wrenches = external_wrenches(self.chain, self.chain_state, U)
+        self.ropes = self._rope_wrenches(par, U)
+        wrenches.add(self.ropes.wrench_n, self.ropes.wrench_f)
+        tau, spring_energy = self._connecting_torques(par)
+        self._formulation(par, wrenches, tau)
+        self._diagnostics(spring_energy)
+        self.joint_forces = ca.vertcat(*tau)
+        self.rope_wrenches = ca.vertcat(
+            *[
+                ca.vertcat(self.ropes.wrench_f[i], self.ropes.wrench_n[i])
+                for i in diag.body_nodes(self.chain)
+            ]
+        )
+        self.y = self._outputs(spring_energy)
+
     # ------------------------------------------------------------------ state
-    def _full_coordinates(self, X: dict):
-        """Joint angles and rates of every joint (expanded from group ones if reduced)."""
+    def _full_coordinates(self, X: dict) -> tuple[list, list]:
+        """Angles (rad) and rates (rad/s) of every joint, expanded from the group ones if the
+        formulation is reduced."""
         top = self.top
         if top.formulation != "reduced":
             return (
@@ -125,162 +214,125 @@ class SymbolicModel:
                     rates[2 * k + axis] = X["group_rates"][2 * g + axis]
         return angles, rates
 
-    # ------------------------------------------------------------------ build
-    def _build(self) -> None:
-        top = self.top
-        par = self._params()
-        chain = Chain(top, par, self.derive)
-        self.chain = chain
-        X = self.x_layout.unpack(self.x)
-        U = self.u_layout.unpack(self.u)
-        angles, rates = self._full_coordinates(X)
-        cs = chain.state(
+    def _chain_state(self, X: dict) -> ChainState:
+        """Poses and velocities of every node at the state (blocks ``X``)."""
+        return self.chain.state(
             X["position"],
             X["quaternion"],
-            angles,
+            self.angles,
             X["linear_velocity"],
             X["angular_velocity"],
+            self.rates,
+        )
+
+    def _kinematic_rates(self, X: dict) -> SX:
+        """dq/dt: the platform origin velocity (world), the quaternion rate and the joint (or
+        group) rates."""
+        rates = X["group_rates" if self.top.formulation == "reduced" else "joint_rates"]
+        return ca.vertcat(
+            ca.mtimes(self.chain_state.rw[0], X["linear_velocity"]),
+            quaternion_rate(X["quaternion"], X["angular_velocity"]),
             rates,
         )
-        self.chain_state = cs
-        nn = chain.n_nodes
-        last = chain.last
 
-        # external body wrenches (node frame, about the node origin)
-        fn = [SX.zeros(3, 1) for _ in range(nn)]
-        ff = [SX.zeros(3, 1) for _ in range(nn)]
-        fn[0] += ca.mtimes(cs.rw[0].T, U["platform_torque"])
-        ff[0] += ca.mtimes(cs.rw[0].T, U["platform_force"])
-        f_tip = ca.mtimes(cs.rw[last].T, U["tip_force"])
-        fn[last] += ca.mtimes(cs.rw[last].T, U["tip_torque"]) + ca.cross(chain.tip_origin, f_tip)
-        ff[last] += f_tip
-
-        mode = "tension" if top.variant == "rigid" else "elastic"
-        ropes = rope_forces(chain, cs, par, self.derive, U["drive"], U["drive_rate"], mode)
-        for i in range(nn):
-            fn[i] += ropes.wrench_n[i]
-            ff[i] += ropes.wrench_f[i]
-
-        if top.variant == "elastic":
-            kc = [
-                self.derive(
-                    2.0
-                    * par["groups.area"][g]
-                    * par["groups.youngs_modulus"][g]
-                    * par["groups.joint_radius"][g] ** 2
-                    / par["groups.spring_length"][g]
-                )
-                for g in range(top.n_groups)
-            ]
-            tau, spring_energy = connecting_springs(
-                top.coupled_pairs(), angles, rates, kc, par["groups.damping"]
-            )
-        else:  # rigid connecting ropes: constraint forces only, no energy
-            tau, spring_energy = [SX(0.0)] * top.n_joints, SX(0.0)
-
-        quat = X["quaternion"]
-        om = X["angular_velocity"]
-        qw, qx, qy, qz = quat[0], quat[1], quat[2], quat[3]
-        quat_dot = 0.5 * ca.vertcat(
-            -qx * om[0] - qy * om[1] - qz * om[2],
-            qw * om[0] + qy * om[2] - qz * om[1],
-            qw * om[1] + qz * om[0] - qx * om[2],
-            qw * om[2] + qx * om[1] - qy * om[0],
+    # ------------------------------------------------------------------ forces
+    def _rope_wrenches(self, par: dict, U: dict) -> RopeForces:
+        """Driving-rope tensions and node wrenches: elastic ropes with the reel-in length as
+        input, or (``rigid`` variant) the motor tension as input."""
+        mode = "tension" if self.top.variant == "rigid" else "elastic"
+        return rope_forces(
+            self.chain, self.chain_state, par, self.derive, U["drive"], U["drive_rate"], mode
         )
-        pos_dot = ca.mtimes(cs.rw[0], X["linear_velocity"])
-        rates_name = "group_rates" if top.formulation == "reduced" else "joint_rates"
-        self.kinematic_rates = ca.vertcat(pos_dot, quat_dot, X[rates_name])
 
-        self.xdot = None
-        self.expansion_parts = None
-        if top.formulation == "aba":
-            self.qdd = aba(chain, cs, fn, ff, tau)
-            self.xdot = ca.vertcat(self.kinematic_rates, self.qdd)
-        elif top.formulation == "reduced":
-            mass = crba(chain, cs)
-            bias = rnea_bias(chain, cs, fn, ff, tau)
-            t = group_matrix(top)
-            cols = [np.nonzero(t[:, c])[0] for c in range(t.shape[1])]
-            m_r = [
-                [
-                    sum((mass[i][j] for i in cols[a] for j in cols[b]), SX(0.0))
-                    for b in range(len(cols))
-                ]
-                for a in range(len(cols))
-            ]
-            for a in range(len(cols)):
-                for b in range(a):
-                    m_r[a][b] = m_r[b][a]
-            rhs = [sum((bias[i] for i in cols[a]), SX(0.0)) for a in range(len(cols))]
-            self.qdd = ca.vertcat(*sp.cholesky_solve(m_r, rhs))
-            self.xdot = ca.vertcat(self.kinematic_rates, self.qdd)
+    def _connecting_torques(self, par: dict) -> tuple[list, SX]:
+        """Joint torques (N*m) and elastic energy (J) of the connecting ropes: torsion springs
+        in the elastic variant; constraint forces only (no torque, no energy) otherwise."""
+        top = self.top
+        if top.variant != "elastic":
+            return [SX(0.0)] * top.n_joints, SX(0.0)
+        kc = [
+            self.derive(
+                2.0
+                * par["groups.area"][g]
+                * par["groups.youngs_modulus"][g]
+                * par["groups.joint_radius"][g] ** 2
+                / par["groups.spring_length"][g]
+            )
+            for g in range(top.n_groups)
+        ]
+        return connecting_springs(
+            top.coupled_pairs(), self.angles, self.rates, kc, par["groups.damping"]
+        )
+
+    # ------------------------------------------------------------------ formulations
+    def _formulation(self, par: dict, wrenches: BodyWrenches, tau: list) -> None:
+        """The accelerations: sets ``qdd`` and ``xdot`` (aba, reduced) or the parts of the
+        expansion's saddle-point system ``mass_matrix_expr``, ``bias_expr``, ``stab_rhs``."""
+        self.qdd = self.xdot = None
+        self.mass_matrix_expr = self.bias_expr = self.stab_rhs = None
+        chain, cs = self.chain, self.chain_state
+        if self.top.formulation == "aba":
+            self.qdd = aba(chain, cs, wrenches.n, wrenches.f, tau)
+        elif self.top.formulation == "reduced":
+            bias = rnea_bias(chain, cs, wrenches.n, wrenches.f, tau)
+            self.qdd = reduced_accelerations(self.top, crba(chain, cs), bias)
         else:  # expansion: the solve happens in an MX function (see functions())
-            mass = crba(chain, cs)
-            self.mass_matrix_expr = ca.vertcat(*[ca.horzcat(*row) for row in mass])
-            self.bias_expr = rnea_bias(chain, cs, fn, ff, tau)
-            g = constraint_matrix(top)
-            q_angles = ca.vertcat(*angles)
-            v_all = self.x[self.top.nq :]
-            gq = ca.mtimes(g[:, 6:], q_angles)
-            gv = ca.mtimes(g, v_all)
-            self.stab_rhs = -par["stabilization.alpha"] * gv - par["stabilization.beta"] * gq
+            self._expansion_parts(par, wrenches, tau)
+            return
+        self.xdot = ca.vertcat(self.kinematic_rates, self.qdd)
 
-        # diagnostics
-        ke, lin, ang_o, mass_tot, mcom = (
-            SX(0.0),
-            SX.zeros(3, 1),
-            SX.zeros(3, 1),
-            SX(0.0),
-            SX.zeros(3, 1),
+    def _expansion_parts(self, par: dict, wrenches: BodyWrenches, tau: list) -> None:
+        """M, b and the Baumgarte-stabilised constraint acceleration ``G a = -alpha G v -
+        beta G q`` of the expansion formulation."""
+        chain, cs = self.chain, self.chain_state
+        self.mass_matrix_expr = ca.vertcat(*[ca.horzcat(*row) for row in crba(chain, cs)])
+        self.bias_expr = rnea_bias(chain, cs, wrenches.n, wrenches.f, tau)
+        g = constraint_matrix(self.top)
+        gq = ca.mtimes(g[:, 6:], ca.vertcat(*self.angles))
+        gv = ca.mtimes(g, self.x[self.top.nq :])
+        self.stab_rhs = -par["stabilization.alpha"] * gv - par["stabilization.beta"] * gq
+
+    # ------------------------------------------------------------------ diagnostics
+    def _diagnostics(self, spring_energy: SX) -> None:
+        """Energies (J), momenta (world; angular about the centre of mass) and the centre of
+        mass (m, world)."""
+        chain, cs = self.chain, self.chain_state
+        momenta = diag.body_momenta(chain, cs)
+        self.kinetic_energy = diag.kinetic_energy(cs, momenta)
+        self.potential_energy = spring_energy + self.ropes.energy
+        self.linear_momentum, angular_origin = diag.momentum(cs, momenta)
+        self.com = diag.centre_of_mass(chain, cs)
+        self.angular_momentum = diag.angular_momentum_about(
+            self.com, self.linear_momentum, angular_origin
         )
-        for b in range(top.n_links + 1):
-            i = link_node(b)
-            hn, hf = sp.inertia_times(chain.inertia[i], cs.w[i], cs.v[i])
-            ke = ke + 0.5 * (ca.dot(cs.w[i], hn) + ca.dot(cs.v[i], hf))
-            pf = ca.mtimes(cs.rw[i], hf)
-            lin = lin + pf
-            ang_o = ang_o + ca.mtimes(cs.rw[i], hn) + ca.cross(cs.pw[i], pf)
-            mb = chain.inertia[i][2][0, 0]
-            mc = ca.vertcat(
-                chain.inertia[i][1][2, 1], chain.inertia[i][1][0, 2], chain.inertia[i][1][1, 0]
-            )
-            mass_tot = mass_tot + mb
-            mcom = mcom + mb * cs.pw[i] + ca.mtimes(cs.rw[i], mc)
-        com = mcom / mass_tot
-        ang_c = ang_o - ca.cross(com, lin)
-        tip_pos = cs.pw[last] + ca.mtimes(cs.rw[last], chain.tip_origin)
-        group_bending = []
-        for links in top.group_links():
-            for axis in (0, 1):
-                group_bending.append(sum((angles[2 * k + axis] for k in links), SX(0.0)))
-        pairs = [(i0, i1) for _g, i0, i1 in top.coupled_pairs()]
-        violation = ca.vertcat(
-            _max_abs([angles[j] - angles[i] for i, j in pairs]),
-            _max_abs([rates[j] - rates[i] for i, j in pairs]),
-        )
-        bodies = [link_node(b) for b in range(top.n_links + 1)]
-        self.y = ca.vertcat(
-            *[cs.pw[i] for i in bodies],
-            *[ca.reshape(cs.rw[i].T, 9, 1) for i in bodies],
-            tip_pos,
-            ca.reshape(cs.rw[last].T, 9, 1),
-            *ropes.tensions,
-            *ropes.lengths,
-            *group_bending,
-            violation,
-            ke,
-            spring_energy,
-            ropes.energy,
-            lin,
-            ang_c,
-            com,
-        )
-        self.kinetic_energy = ke
-        self.potential_energy = spring_energy + ropes.energy
-        self.joint_forces = ca.vertcat(*tau)
-        self.rope_wrenches = ca.vertcat(
-            *[ca.vertcat(ropes.wrench_f[i], ropes.wrench_n[i]) for i in bodies]
-        )
+
+    def _outputs(self, spring_energy: SX) -> SX:
+        """The output vector y in the order of :func:`output_layout`."""
+        chain, cs, top = self.chain, self.chain_state, self.top
+        last, nodes = chain.last, diag.body_nodes(chain)
+        blocks = {
+            "body_position": [cs.pw[i] for i in nodes],
+            "body_rotation": [ca.reshape(cs.rw[i].T, 9, 1) for i in nodes],
+            "tip_position": [cs.pw[last] + ca.mtimes(cs.rw[last], chain.tip_origin)],
+            "tip_rotation": [ca.reshape(cs.rw[last].T, 9, 1)],
+            "tension": self.ropes.tensions,
+            "rope_length": self.ropes.lengths,
+            "group_bending": diag.group_bending(top, self.angles),
+            "constraint_violation": [diag.constraint_violation(top, self.angles, self.rates)],
+            "kinetic_energy": [self.kinetic_energy],
+            "spring_energy": [spring_energy],
+            "rope_energy": [self.ropes.energy],
+            "linear_momentum": [self.linear_momentum],
+            "angular_momentum": [self.angular_momentum],
+            "com": [self.com],
+        }
+        parts = []
+        for name, shape in self.y_layout.blocks:
+            block = ca.vertcat(*blocks[name]) if blocks[name] else SX(0, 1)
+            if block.numel() != int(np.prod(shape)):
+                raise AssertionError(f"output {name}: {block.numel()} values for shape {shape}")
+            parts.append(block)
+        return ca.vertcat(*parts)
 
     # ------------------------------------------------------------------ functions
     def _expansion_ode(self) -> ca.Function:

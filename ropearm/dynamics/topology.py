@@ -1,11 +1,12 @@
 """Topology: the structural part of a model that fixes the generated code.
 
 Two model descriptions with the same topology share one expression graph and one compiled
-library; every number (masses, lengths, rope moduli, hole positions, friction, pretension,
-elasticity law) is a run-time parameter. The topology is: the group sizes, for every
-driving rope the body of each contact point, whether capstan friction is compiled in, and the
-model variant with its formulation (``elastic``/``aba``, ``rigid-connecting`` or ``rigid``
-with ``reduced`` or ``expansion``).
+library; every number (masses, lengths, rope moduli, hole positions, friction, pretension)
+is a run-time parameter. The topology is: the group sizes, for every driving rope the body of
+each contact point and its elasticity law (:class:`ElasticityLaw`: the generated code holds
+the chosen law only), whether capstan friction is compiled in, and the model variant with its
+formulation (``elastic``/``aba``, ``rigid-connecting`` or ``rigid`` with ``reduced`` or
+``expansion``).
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ import itertools
 import json
 from dataclasses import dataclass
 
-from ..model.description import ModelDescription
+from ..model.description import ELASTICITY_LAWS, ElasticityLaw, ModelDescription
 
 VARIANTS = ("elastic", "rigid-connecting", "rigid")
 FORMULATIONS = {
@@ -27,7 +28,11 @@ FORMULATIONS = {
 
 @dataclass(frozen=True, slots=True)
 class Topology:
-    """Group sizes and rope routing (bodies only); hashable, JSON-able."""
+    """Group sizes, rope routing (bodies only) and laws, variant; hashable, JSON-able.
+
+    ``laws``: the elasticity law of every driving rope (names or :class:`ElasticityLaw`,
+    stored as the enum); None means the paper's law for every rope.
+    """
 
     group_sizes: tuple[int, ...]
     rope_bodies: tuple[tuple[int, ...], ...]
@@ -35,8 +40,10 @@ class Topology:
     variant: str = "elastic"
     formulation: str = "aba"
     jacobian: bool = False
+    laws: tuple[ElasticityLaw, ...] | None = None
 
     def __post_init__(self) -> None:
+        object.__setattr__(self, "laws", self._checked_laws())
         if self.variant not in VARIANTS:
             raise ValueError(f"variant: must be one of {list(VARIANTS)}, got {self.variant!r}")
         allowed = FORMULATIONS[self.variant]
@@ -50,6 +57,19 @@ class Topology:
                 f"formulation: the {self.variant} variant allows {list(allowed)}, "
                 f"got {self.formulation!r}"
             )
+
+    def _checked_laws(self) -> tuple[ElasticityLaw, ...]:
+        if self.laws is None:
+            return (ElasticityLaw.PAPER,) * len(self.rope_bodies)
+        laws = tuple(self.laws)
+        if len(laws) != len(self.rope_bodies):
+            raise ValueError(
+                f"laws: need one per driving rope ({len(self.rope_bodies)}), got {len(laws)}"
+            )
+        for law in laws:
+            if law not in ELASTICITY_LAWS:
+                raise ValueError(f"laws: must be in {list(ELASTICITY_LAWS)}, got {law!r}")
+        return tuple(ElasticityLaw(law) for law in laws)
 
     @classmethod
     def of(
@@ -83,11 +103,12 @@ class Topology:
             variant=variant,
             formulation=formulation or FORMULATIONS[variant][0],
             jacobian=bool(jacobian),
+            laws=tuple(ElasticityLaw(r.law) for r in model.driving_ropes),
         )
 
     def elastic(self) -> Topology:
-        """The elastic counterpart (same structure), used by the vibration analysis."""
-        return Topology(self.group_sizes, self.rope_bodies, self.capstan)
+        """The elastic counterpart (same structure and laws)."""
+        return Topology(self.group_sizes, self.rope_bodies, self.capstan, laws=self.laws)
 
     @property
     def n_links(self) -> int:
@@ -154,8 +175,10 @@ class Topology:
             "variant": self.variant,
             "formulation": self.formulation,
             "jacobian": self.jacobian,
+            "laws": [law.value for law in self.laws],
         }
 
     def digest(self) -> str:
+        """SHA-256 of :meth:`to_dict` (everything that determines the generated code)."""
         text = json.dumps(self.to_dict(), separators=(",", ":"))
         return hashlib.sha256(text.encode()).hexdigest()

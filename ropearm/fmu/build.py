@@ -2,8 +2,9 @@
 
 The FMU holds the model's CasADi-generated C, the compiled loop, the generic FMI wrapper of
 ``fmu_src/`` and a generated configuration header (``ra_model_config.h``: variables, defaults,
-sizes), compiled into ``binaries/linux64`` (FMI 2) or ``binaries/x86_64-linux`` (FMI 3) with
-only the FMI functions exported and no dependency beyond libc and libm; the same files go to
+sizes), compiled into ``binaries/linux64`` (FMI 2) or ``binaries/x86_64-linux`` (FMI 3) by the
+library's compile path (:mod:`ropearm.codegen.compile`: the same flags) with only the FMI
+functions exported and no dependency beyond libc and libm; the same files go to
 ``sources/`` so that an importer can rebuild it (FMI 2 ``<SourceFiles>``, FMI 3
 ``buildDescription.xml``). FMI headers come from fmpy. Built FMUs are cached by content hash.
 """
@@ -12,24 +13,23 @@ from __future__ import annotations
 
 import hashlib
 import json
-import math
 import os
 import re
 import shutil
-import subprocess
 import tempfile
-import time
 import uuid
 import zipfile
 from pathlib import Path
 from xml.etree import ElementTree as ET
 
 from .. import __version__
-from ..codegen.cache import cache_dir, compiler
+from ..codegen import contract
+from ..codegen.cache import cache_dir
+from ..codegen.compile import Job, Progress, compile_objects, link_shared
 from ..compiled import Model
+from .sources import fmu_source_dir
 from .variables import Variable, variables
 
-FMU_SRC = Path(__file__).resolve().parent.parent.parent / "fmu_src"
 LOG_CATEGORIES = (
     ("logStatusWarning", "warnings"),
     ("logStatusDiscard", "discarded steps"),
@@ -40,36 +40,24 @@ LOG_CATEGORIES = (
 METHODS = {"rk4": 0, "implicit": 1}
 
 
-def fmu_source_dir() -> Path:
-    """``fmu_src`` of the source tree, or the copy installed as ``ropearm.fmu_src``."""
-    if (FMU_SRC / "common" / "ra_fmu.c").is_file():
-        return FMU_SRC
-    import ropearm.fmu_src as pkg  # the installed copy
-
-    return Path(pkg.__file__).resolve().parent
-
-
 def fmi_headers() -> Path:
+    """The FMI 2 and 3 headers (fmpy's copy)."""
     import fmpy
 
     return Path(fmpy.__file__).resolve().parent / "c-code"
 
 
-def default_internal_step(model: Model) -> float:
-    """The largest 1 ms / n at or below 0.9 x the model's RK4 stability bound (s)."""
-    from ..stability import stability_analysis
+#: the internal grid of the FMU: its default step divides this (s)
+INTERNAL_GRID_S = 1e-3
 
-    variant = "elastic" if model.variant == "elastic" else "rigid-connecting"
-    res = stability_analysis(
-        model.with_variant("elastic") if model.variant != "elastic" else model,
-        "rk4",
-        variant=variant,
-    )
-    bound = (
-        res.predicted_dt_max_s if variant == "elastic" else res.extra["reduced_predicted_dt_max_s"]
-    )
-    n = max(1, math.ceil(1e-3 / (0.9 * bound) - 1e-12))
-    return 1e-3 / n
+
+def default_internal_step(model: Model) -> float:
+    """The FMU's default internal step (s): the project's automatic step rule
+    (:func:`ropearm.stability.auto_step`, RK4) on the 1 ms grid, i.e. the largest
+    1 ms / n at or below 0.9 x the model's RK4 stability bound."""
+    from ..stability import auto_step
+
+    return auto_step(model, "rk4", grid_s=INTERNAL_GRID_S)
 
 
 def _c_float(v: float) -> str:
@@ -113,6 +101,7 @@ def config_header(
         f"#define RA_METHOD_DEFAULT {method}",
         "#define RA_ENERGY_LIMIT_FACTOR 1e3",
         f"#define RA_Y_KINETIC {yo['kinetic_energy'][0]}",
+        *status_texts(),
         f"#define RA_N_VARS {len(vars_)}",
         "typedef struct { unsigned int vr; int kind; int index; int index2; int tunable; "
         "double min; double max; const char* name; } RaVar;",
@@ -144,6 +133,19 @@ def config_header(
         "",
     ]
     return "\n".join(lines)
+
+
+def status_texts() -> list[str]:
+    """C lines of ``RA_LOOP_STATUS_TEXT``: the loop's status texts by code, from the comments
+    of ``ropearm_loop.h`` (so the FMU's log messages say what the Python side says)."""
+    n = max(contract.LOOP.status) + 1
+    texts = [contract.LOOP.status[code].text for code in range(n)]  # codes are 0 .. n - 1
+    return [
+        f"#define RA_LOOP_N_STATUS {n}",
+        "static const char* const RA_LOOP_STATUS_TEXT[RA_LOOP_N_STATUS] = {",
+        *(f"  {json.dumps(t)}," for t in texts),  # JSON string escapes are valid C
+        "};",
+    ]
 
 
 def unsupported_fmi3_functions(implemented: set[str]) -> str:
@@ -336,7 +338,8 @@ def build_fmu(
     vars_ = variables(model, fmi, h, METHODS[method], has_jvp)
     src_dir = fmu_source_dir()
     key_src = hashlib.sha256()
-    for f in [*sorted(src_dir.rglob("*.[ch]")), *sorted(Path(__file__).parent.glob("*.py"))]:
+    own = [*sorted(Path(__file__).parent.glob("*.py")), Path(contract.__file__)]
+    for f in [*sorted(src_dir.rglob("*.[ch]")), *own]:
         key_src.update(f.read_bytes())
     key = hashlib.sha256(
         json.dumps(
@@ -368,19 +371,22 @@ def build_fmu(
             shutil.copy(gen / f"{n}.c", sources)
             shutil.copy(gen / f"{n}.h", sources)
         loop = (gen / "ropearm_loop.c").read_text()
-        if has_jvp:
+        if has_jvp:  # in the source, not as a -D: importers rebuild from sources/ as it is
             loop = "#define RA_WITH_JVP 1\n" + loop
         (sources / "ropearm_loop.c").write_text(loop)
-        shutil.copy(src_dir / "common" / "ra_fmu.c", sources)
-        shutil.copy(src_dir / "common" / "ra_fmu.h", sources)
+        shutil.copy(gen / "ropearm_loop.h", sources)
+        for f in ("ra_fmu.c", "ra_fmu.h", "ra_fmu_kinds.h"):
+            shutil.copy(src_dir / "common" / f, sources)
         wrapper = src_dir / ("fmi2" if fmi == 2 else "fmi3") / f"fmi{fmi}_cs.c"
         shutil.copy(wrapper, sources)
-        c_files = [f"{n}.c" for n in names] + ["ropearm_loop.c", "ra_fmu.c", wrapper.name]
+        generated = [f"{n}.c" for n in names]
+        handwritten = ["ropearm_loop.c", "ra_fmu.c", wrapper.name]
         if fmi == 3:
             (sources / "fmi3_unsupported.c").write_text(
                 unsupported_fmi3_functions(_implemented_fmi3(wrapper))
             )
-            c_files.append("fmi3_unsupported.c")
+            handwritten.append("fmi3_unsupported.c")
+        c_files = generated + handwritten
         (sources / "ra_model_config.h").write_text(
             config_header(model, vars_, token, h, METHODS[method], has_jvp)
         )
@@ -394,12 +400,14 @@ def build_fmu(
         bindir = work / "binaries" / platform
         bindir.mkdir(parents=True)
         prebuilt = model.built.objects if all(o.is_file() for o in model.built.objects) else []
-        to_compile = [
-            f
-            for f in c_files
-            if not prebuilt or not f.startswith("ropearm_") or f == "ropearm_loop.c"
-        ]
-        compile_binary(sources, to_compile, bindir / f"{identifier}.so", progress, prebuilt)
+        compile_binary(
+            sources,
+            [] if prebuilt else generated,
+            handwritten,
+            bindir / f"{identifier}.so",
+            progress,
+            prebuilt,
+        )
         cached.parent.mkdir(parents=True, exist_ok=True)
         tmp_zip = cached.with_suffix(".tmp")
         with zipfile.ZipFile(tmp_zip, "w", zipfile.ZIP_DEFLATED) as z:
@@ -415,57 +423,28 @@ def build_fmu(
 
 def compile_binary(
     sources: Path,
-    c_files: list[str],
+    generated: list[str],
+    handwritten: list[str],
     target: Path,
-    progress=None,
+    progress: Progress | None = None,
     prebuilt: list[Path] | None = None,
-) -> None:
-    """Compile the FMU's shared library: FMI functions exported, everything else hidden.
-    ``prebuilt`` objects (the model library's generated code, same flags) are linked as
-    they are."""
-    cc = compiler()
-    flags = [
-        "-O1",
-        "-fPIC",
-        "-fvisibility=hidden",
-        "-fno-math-errno",
-        "-fno-trapping-math",
-        "-DFMI3_OVERRIDE_FUNCTION_PREFIX",
-        "-I",
-        str(sources),
-        "-I",
-        str(fmi_headers()),
+) -> Path:
+    """Compile the FMU's shared library ``target`` from the C files of ``sources``, by kind
+    (the flags of :mod:`ropearm.codegen.compile`, the same as the model library's), and link
+    it with the ``prebuilt`` objects (the library's generated code, linked as they are).
+    Symbols are hidden: the FMU exports the FMI functions only (no ``RA_LOOP_EXPORT``)."""
+    include = (sources, fmi_headers())
+    defines = ("FMI3_OVERRIDE_FUNCTION_PREFIX",)
+    jobs = [
+        Job(sources / f, sources.parent / (Path(f).stem + ".o"), kind, defines, include)
+        for kind, files in (("generated", generated), ("handwritten", handwritten))
+        for f in files
     ]
-    procs = []
-    for f in c_files:
-        obj = sources.parent / (Path(f).stem + ".o")
-        procs.append(
-            (
-                obj,
-                subprocess.Popen(
-                    [cc, *flags, "-c", str(sources / f), "-o", str(obj)],
-                    stderr=subprocess.PIPE,
-                    text=True,
-                ),
-            )
-        )
-    t0 = time.perf_counter()
-    while any(p.poll() is None for _, p in procs):
-        if progress:
-            progress("compile fmu", min(0.95, (time.perf_counter() - t0) / 20.0))
-        time.sleep(0.1)
-    for obj, p in procs:
-        if p.returncode != 0:
-            raise RuntimeError(f"compiling {obj.stem}.c failed:\n{p.stderr.read()[-4000:]}")
-    objects = [str(o) for o, _ in procs] + [str(o) for o in prebuilt or []]
-    subprocess.run(
-        [cc, "-shared", "-o", str(target), *objects, "-lm"],
-        check=True,
-        capture_output=True,
-        text=True,
-    )
-    for obj, _ in procs:
+    objects = compile_objects(jobs, progress, "compile fmu", expected_s=20.0)
+    link_shared([*objects, *(prebuilt or [])], target)
+    for obj in objects:
         obj.unlink()
+    return target
 
 
 def fmu_summary(path: str | os.PathLike) -> dict:

@@ -12,9 +12,21 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..compiled import Model
+from .sources import variable_kinds
 
-# kind codes shared with ra_fmu.c
-K_TIME, K_P, K_P_RANGE, K_X0, K_INPUT, K_STATE, K_Y, K_Y_SUM, K_Y_QUAT, K_STEP, K_METHOD = range(11)
+# kind codes shared with ra_fmu.c: defined in fmu_src/common/ra_fmu_kinds.h, read from it
+KINDS: dict[str, int] = {name: code.value for name, code in variable_kinds().items()}
+K_TIME = KINDS["K_TIME"]
+K_P = KINDS["K_P"]
+K_P_RANGE = KINDS["K_P_RANGE"]
+K_X0 = KINDS["K_X0"]
+K_INPUT = KINDS["K_INPUT"]
+K_STATE = KINDS["K_STATE"]
+K_Y = KINDS["K_Y"]
+K_Y_SUM = KINDS["K_Y_SUM"]
+K_Y_QUAT = KINDS["K_Y_QUAT"]
+K_STEP = KINDS["K_STEP"]
+K_METHOD = KINDS["K_METHOD"]
 BIG = 1e300
 
 

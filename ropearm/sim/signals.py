@@ -3,7 +3,8 @@
 A :class:`InputSchedule` gives a signal to every input channel: the motor reel-in length of
 every rope (m; its time derivative is the reel-in rate the friction model uses), and the
 platform and tip wrenches (world frame, N and N*m). The C loop evaluates the signals; this
-module validates them and encodes them as the flat table the loop reads.
+module validates them and encodes them as the flat table the loop reads (the kind codes come
+from ``ropearm_loop.h``, through ``ropearm.codegen.contract``).
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ from typing import Any
 
 import numpy as np
 
+from ..codegen.contract import SIGNAL_KINDS
 from ..model import checks as ck
 from ..model.errors import ModelError
 
@@ -23,7 +25,7 @@ class Constant:
     value: float = 0.0
 
     def encode(self) -> list[float]:
-        return [0.0, 1.0, self.value]
+        return [float(SIGNAL_KINDS["constant"]), 1.0, self.value]
 
     def to_dict(self) -> dict[str, Any]:
         return {"kind": "constant", "value": self.value}
@@ -39,7 +41,14 @@ class Ramp:
     end: float
 
     def encode(self) -> list[float]:
-        return [1.0, 4.0, self.t_start_s, self.t_end_s, self.start, self.end]
+        return [
+            float(SIGNAL_KINDS["ramp"]),
+            4.0,
+            self.t_start_s,
+            self.t_end_s,
+            self.start,
+            self.end,
+        ]
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -61,7 +70,14 @@ class Sine:
     offset: float = 0.0
 
     def encode(self) -> list[float]:
-        return [2.0, 4.0, self.offset, self.amplitude, self.frequency_hz, self.phase_rad]
+        return [
+            float(SIGNAL_KINDS["sine"]),
+            4.0,
+            self.offset,
+            self.amplitude,
+            self.frequency_hz,
+            self.phase_rad,
+        ]
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -82,7 +98,13 @@ class Table:
 
     def encode(self) -> list[float]:
         m = len(self.times_s)
-        return [3.0, float(1 + 2 * m), float(m), *self.times_s, *self.values]
+        return [
+            float(SIGNAL_KINDS["table"]),
+            float(1 + 2 * m),
+            float(m),
+            *self.times_s,
+            *self.values,
+        ]
 
     def to_dict(self) -> dict[str, Any]:
         return {"kind": "table", "times_s": list(self.times_s), "values": list(self.values)}

@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 
 from .. import __version__
+from ..codegen.contract import STATUS_TEXT, LoopStatus
 from ..compiled import Model
 from ..model import checks as ck
 from ..model.errors import ModelError
@@ -26,13 +27,10 @@ from .tableaux import tableau
 CHUNK_STEPS = 20000
 ProgressFn = Callable[[float, float], None]  # (fraction done, simulated time s)
 
-_STATUS_TEXT = {
-    1: "the state became non-finite",
-    2: "the total energy grew by more than the energy limit factor",
-    3: "the input signal table is malformed",
-    4: "out of memory",
-    5: "the Newton iterations of the implicit method did not converge",
-}
+# the C loop's status codes and texts: one definition, in codegen/csrc/ropearm_loop.h
+_STATUS_TEXT = STATUS_TEXT
+_FAILED = (LoopStatus.BADSIGNAL, LoopStatus.NOMEM)  # errors: raised
+_DIVERGED = (LoopStatus.NONFINITE, LoopStatus.ENERGY)  # the run diverged: a result
 
 IMPLICIT_METHODS = ("implicit-midpoint",)
 METHODS = ("euler", "rk2", "rk3", "rk4", *IMPLICIT_METHODS)
@@ -134,7 +132,7 @@ def simulate(
         },
         "library_key": model.built.key,
     }
-    steps, status, t_stop = 0, 0, 0.0
+    steps, status, t_stop = 0, LoopStatus.OK, 0.0
     newton = np.zeros(2, dtype=np.int64)
     cpu0, wall0 = time.process_time(), time.perf_counter()
     last_snapshot = wall0
@@ -168,9 +166,9 @@ def simulate(
                     steps=steps,
                 )
             )
-        if status in (3, 4):
+        if status in _FAILED:
             raise RuntimeError(f"simulate: {_STATUS_TEXT[status]}")
-        if status != 0:
+        if status != LoopStatus.OK:
             break
     cpu, wall = time.process_time() - cpu0, time.perf_counter() - wall0
 
@@ -178,21 +176,21 @@ def simulate(
         metadata["settings"]["newton_iterations"] = int(newton[0])
         metadata["settings"]["jacobian_updates"] = int(newton[1])
     message = ""
-    if status != 0:
+    if status != LoopStatus.OK:
         hint = ""
-        if status in (1, 2) and model.variant == "rigid":
+        if status in _DIVERGED and model.variant == "rigid":
             hint = (
                 "; rigid ropes at constant motor tension make the straight arm statically "
                 "unstable (negative geometric stiffness of the tensioned ropes, no elastic "
                 "rope stiffness to hold it; see docs/rigid_variants.md)"
             )
-        elif status in (1, 2) and not implicit:
+        elif status in _DIVERGED and not implicit:
             hint = (
                 f"; dt = {dt:g} s is probably above the {method} stability bound "
                 "beta / (2 pi f_max) (see `ropearm stability`); reduce dt"
             )
         message = f"diverged at t = {t_stop:.6g} s: {_STATUS_TEXT.get(status, status)}{hint}"
-        if status in (1, 2):
+        if status in _DIVERGED:
             steps = max(steps, math.ceil(t_stop / dt - 1e-9))
     return SimulationResult(
         times=np.concatenate([np.atleast_1d(v) for v in times]),
@@ -202,7 +200,7 @@ def simulate(
         cpu_s=cpu,
         wall_s=wall,
         steps=steps,
-        diverged=status in (1, 2),
+        diverged=status in _DIVERGED,
         message=message,
     )
 

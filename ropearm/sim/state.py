@@ -44,9 +44,14 @@ def initial_state(model, spec: Mapping[str, Any] | None = None, **fields: Any) -
     may be given instead of ``linear_velocity_m_s`` (of the platform frame origin).
     ``joint_angles_rad`` and ``joint_rates_rad_s`` take one number for all joints or a list.
     """
-    spec = dict(spec or {}, **fields)
+    return state_vector(model.topology, model.description, dict(spec or {}, **fields))
+
+
+def state_vector(top, description, spec: Mapping[str, Any]) -> np.ndarray:
+    """:func:`initial_state` from a topology and a model description (nothing compiled): the
+    state vector of the topology's formulation, every field validated by name."""
+    spec = dict(spec)
     ck.mapping("initial_state", spec, [], STATE_FIELDS)
-    top = model.topology
     nj = top.n_joints
     pos = ck.vec3("initial_state.position_m", spec.get("position_m", [0.0, 0.0, 0.0]))
     quat = ck.quaternion(
@@ -68,7 +73,7 @@ def initial_state(model, spec: Mapping[str, Any] | None = None, **fields: Any) -
         vcom = np.array(
             ck.vec3("initial_state.platform_com_velocity_m_s", spec["platform_com_velocity_m_s"])
         )
-        com = np.array(model.description.platform.com_m)
+        com = np.array(description.platform.com_m)
         lin = vcom - np.cross(omega, com)
     else:
         lin = np.array(
@@ -121,8 +126,13 @@ EXAMPLE1_STATE = {
 
 
 def example2_inputs(model) -> dict:
-    """Numerical Example 2: every motor tension constant at the rope's pretension T0 (N)."""
-    return {"motor_tension": [r.pretension_n for r in model.description.driving_ropes]}
+    """Numerical Example 2 as the paper states it, and the rigid variant's default input:
+    every motor tension constant at the rope's pretension T0 (N). ``model``: a Model or a
+    ModelDescription."""
+    from ..model.description import ModelDescription
+
+    desc = model if isinstance(model, ModelDescription) else model.description
+    return {"motor_tension": [r.pretension_n for r in desc.driving_ropes]}
 
 
 def example1_state(model) -> np.ndarray:

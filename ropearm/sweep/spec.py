@@ -14,15 +14,16 @@ A sweep spec (JSON) names a base job, the parameters to vary and the figures to 
       "figures": ["f_max_hz"]
     }
 
-The base job is a job of the HTTP service (``ropearm.service.jobs``: the same fields, the same
-validation) with a ``kind`` (``simulation``, ``modal`` or ``stability``) and a few sweep-only
-fields (see :data:`JOB_FIELDS`). A parameter path is either a field of the job (``dt``,
-``kc_scale``, ``initial_state.joint_rates_rad_s``, ...) or a path into the model description
-in the syntax of :meth:`ModelDescription.replace_values` (``driving_ropes[*].pretension_n``);
-the prefixes ``job.`` and ``model.`` make the choice explicit. ``"apply": "scale"`` multiplies
-the base value(s) by the parameter instead of setting them; a parameter may name several
-paths (it then needs a ``name``), so that one factor scales, for example, both Young's moduli
-and the pretension.
+The base job is a job of the job core (``ropearm.jobs``: the same fields, the same validation
+as the CLI and the HTTP service) with a ``kind`` (``simulation``, ``modal`` or
+``stability``) and a few sweep-only fields (see :data:`JOB_FIELDS`). A parameter path is
+either a field of the job (``dt``, ``kc_scale``, ``initial_state.joint_rates_rad_s``, ...)
+or a path into the model description in the syntax of
+:meth:`ModelDescription.replace_values` (``driving_ropes[*].pretension_n``); the prefixes
+``job.`` and ``model.`` make the choice explicit. ``"apply": "scale"`` multiplies the base
+value(s) by the parameter instead of setting them; a parameter may name several paths (it
+then needs a ``name``), so that one factor scales, for example, both Young's moduli and the
+pretension.
 
 Everything is checked by :func:`load_spec` before anything runs, and every error is a
 :class:`~ropearm.model.ModelError` naming the field of the spec, for example
@@ -66,57 +67,25 @@ FULL_CHECK_TASKS = 256
 STATUSES = ("succeeded", "diverged", "invalid", "failed", "pending")
 META_COLUMNS = ("status", "error", "attempts", "wall_s", "worker")
 
-# The base job of each kind: field -> default (None: no default / optional). Fields the
-# service's job specs know are validated by them; the others are sweep-only.
-JOB_FIELDS: dict[str, dict[str, Any]] = {
-    "modal": {
-        "preset": None,
-        "model": None,
-        "variant": "elastic",
-        "kc_scale": 1.0,
-        "kd_scale": 1.0,
-        "exact": False,
-    },
-    "stability": {
-        "preset": None,
-        "model": None,
-        "variant": "elastic",
-        "method": "rk4",
-        "measure": False,
-        # sweep-only: horizon of each bisection run (s) and the bisection's relative tolerance
-        "t_end": 1.0,
-        "rel_tol": 1e-3,
-    },
-    "simulation": {
-        "preset": None,
-        "model": None,
-        "variant": "elastic",
-        "formulation": None,
-        "method": "rk4",
-        "dt": 3e-4,
-        "t_end": 1.0,
-        "initial_state": None,
-        "inputs": None,
-        "decimation": 10,
-        # sweep-only
-        "energy_limit_factor": 1e3,
-        "reference_dt": None,
-        "reference_method": "rk4",
-    },
+# Sweep-only fields of the base job (the job core, ropearm.jobs, knows the others):
+# field -> default
+SWEEP_ONLY_FIELDS: dict[str, dict[str, Any]] = {
+    "modal": {},
+    "stability": {},
+    # tip_error_m: the tip at t_end against a reference run with this step and method
+    "simulation": {"reference_dt": None, "reference_method": "rk4"},
 }
-_SERVICE_ANALYSIS = ("preset", "model", "variant", "kc_scale", "kd_scale", "exact", "method")
-_SERVICE_SIMULATION = (
-    "preset",
-    "model",
-    "variant",
-    "formulation",
-    "method",
-    "dt",
-    "t_end",
-    "initial_state",
-    "inputs",
-    "decimation",
-)
+
+
+def _job_fields(kind: str) -> dict[str, Any]:
+    from ..jobs import JOB_TYPES
+
+    core = {name: f.default for name, f in JOB_TYPES[kind].model_fields.items()}
+    return {**core, **SWEEP_ONLY_FIELDS[kind]}
+
+
+#: the base job of each kind: field -> default (None: no default / optional)
+JOB_FIELDS: dict[str, dict[str, Any]] = {kind: _job_fields(kind) for kind in SWEEP_ONLY_FIELDS}
 #: numeric job fields a parameter may set directly (nested paths into ``initial_state`` and
 #: ``inputs`` are allowed too); integer fields take integer values
 NUMERIC_JOB_FIELDS = {
@@ -460,45 +429,29 @@ def _finite(where: str, v: Any) -> float:
     return float(v)
 
 
-def _pydantic_error(exc: Exception, prefix: str) -> ModelError:
-    errors = exc.errors()  # type: ignore[attr-defined]
-    err = errors[0]
-    loc = ".".join(str(x) for x in err.get("loc", ()))
-    msg = str(err.get("msg", exc))
-    msg = msg.removeprefix("Value error, ")
-    got = err.get("input")
-    text = f"{msg}, got {got!r}" if got is not None and not isinstance(got, dict) else msg
-    return ModelError(f"{prefix}.{loc}" if loc else prefix, text)
+def core_job(kind: str, job: Mapping[str, Any]) -> dict:
+    """The fields of a sweep's base job that the job core knows (the rest are sweep-only)."""
+    from ..jobs import JOB_TYPES
+
+    known = JOB_TYPES[kind].model_fields
+    return {k: v for k, v in job.items() if k in known}
 
 
-def _service_check(kind: str, job: dict, max_steps: int, where: str = "job") -> ModelDescription:
-    """Validate a job with the service's job specs; the model description."""
-    from pydantic import ValidationError
-
-    from ..service.jobs import AnalysisSpec, SimulationSpec, check_simulation, description_of
-
-    def prefixed(exc: ModelError) -> ModelError:
-        return ModelError(f"{where}.{exc.field}" if exc.field else where, exc.reason)
+def _core_check(kind: str, job: dict, max_steps: int, where: str = "job") -> ModelDescription:
+    """Validate a base job with the job core (:func:`ropearm.jobs.check`); its model
+    description. Errors name the field under ``where``."""
+    from .. import jobs
 
     try:
-        if kind == "simulation":
-            spec = SimulationSpec(**{k: job[k] for k in _SERVICE_SIMULATION})
-            check_simulation(spec, max_steps)
-        else:
-            spec = AnalysisSpec(**{k: job[k] for k in _SERVICE_ANALYSIS if k in job})
-        return description_of(spec)
-    except ValidationError as exc:
-        raise _pydantic_error(exc, where) from None
+        spec = jobs.parse(kind, core_job(kind, job))
+        jobs.check(spec, jobs.JobLimits(max_steps=max_steps))
+        return jobs.description_of(spec)
     except ModelError as exc:
-        raise prefixed(exc) from None
-    except ValueError as exc:  # ropearm's ValueErrors read "field: what is wrong"
-        name, _, msg = str(exc).partition(": ")
-        raise (ModelError(f"{where}.{name}", msg) if msg and " " not in name
-               else ModelError(where, str(exc))) from None  # fmt: skip
+        raise ModelError(f"{where}.{exc.field}" if exc.field else where, exc.reason) from None
 
 
 def _check_job_numbers(kind: str, job: dict, max_steps: int, where: str = "job") -> None:
-    """The checks of the job's numbers the service spec does not make (cheap: per task)."""
+    """The job's numbers of one task (cheap: run per task, no model description parsed)."""
     from ..model import checks as ck
 
     if kind == "modal":
@@ -534,54 +487,21 @@ def _check_job_numbers(kind: str, job: dict, max_steps: int, where: str = "job")
 def _check_job_rest(
     kind: str, job: dict, desc: ModelDescription, where: str = "job", *, nested: bool = True
 ) -> None:
-    """Kind-specific checks of non-numeric settings and of the nested job fields."""
-    from ..dynamics.topology import Topology
+    """The sweep-only settings of a job (``reference_method``), and, when ``nested``, the
+    whole job again through the job core (a parameter changed its initial state or
+    inputs)."""
     from ..model import checks as ck
     from ..sim.simulate import METHODS
-    from ..sim.tableaux import tableau
-    from ..stability import imaginary_axis_bound
 
-    if kind == "stability":
-        method = ck.choice(f"{where}.method", job["method"], ["euler", "rk2", "rk3", "rk4"])
-        if not isinstance(job["measure"], bool):
-            raise ModelError(f"{where}.measure", f"must be true or false, got {job['measure']!r}")
-        if job["measure"]:
-            if job["variant"] != "elastic":
-                raise ModelError(
-                    f"{where}.measure", "the measured bound simulates the elastic variant only"
-                )
-            if imaginary_axis_bound(tableau(method)) == 0.0:
-                raise ModelError(
-                    f"{where}.measure",
-                    f"{method} has no stability interval on the imaginary axis: every step "
-                    "amplifies the undamped modes, there is no bound to measure",
-                )
-    elif kind == "modal":
-        if job["exact"] and job["variant"] != "elastic":
-            raise ModelError(f"{where}.exact", "the exact linearization is of the elastic model")
-    elif kind == "simulation":
+    if kind == "simulation":
         ck.choice(f"{where}.reference_method", job["reference_method"], list(METHODS))
-        implicit = "implicit-midpoint" in (job["method"], job["reference_method"])
-        try:
-            Topology.of(
-                desc, variant=job["variant"], formulation=job["formulation"], jacobian=implicit
-            )
-        except ValueError as exc:
-            raise ModelError(f"{where}.method", str(exc)) from None
-        if nested:
-            from types import SimpleNamespace
-
-            from ..sim.signals import InputSchedule
-            from ..sim.state import initial_state
-
-            top = Topology.of(desc, variant=job["variant"], formulation=job["formulation"])
-            shape = SimpleNamespace(topology=top, description=desc, nx=top.nx)
-            try:
-                initial_state(shape, job["initial_state"])
-                drive_key = "motor_tension" if job["variant"] == "rigid" else "l_drive"
-                InputSchedule.parse(job["inputs"], top.n_ropes, drive_key=drive_key)
-            except ModelError as exc:
-                raise ModelError(f"{where}.{exc.field}", exc.reason) from None
+        if (
+            job["reference_method"] == "implicit-midpoint"
+            and job["method"] != job["reference_method"]
+        ):
+            _core_check(kind, {**job, "method": "implicit-midpoint"}, 10**18, where)
+    if nested:
+        _core_check(kind, {**job, "model": desc.to_dict(), "preset": None}, 10**18, where)
 
 
 def _normalise_job(d: Any) -> tuple[str, dict]:
@@ -757,7 +677,7 @@ def load_spec(
     """Validate a sweep spec (a dict, or JSON text) and expand its tasks.
 
     Checks, before anything runs: the spec's fields; the base job (kind, model description,
-    variant, method, steps, initial state, inputs) through the service's job validation;
+    variant, method, steps, initial state, inputs) through the job core's validation;
     each parameter's path against the job and the model description, and its values by
     applying each to the base and validating (the description's own checks name the field;
     beyond :data:`MAX_VALUE_CHECKS` distinct values, the extremes and an even sample); the
@@ -807,7 +727,7 @@ def load_spec(
         raise ModelError("plot", f"must be one of {list(PLOTS)}, got {plot!r}")
 
     kind, full_job = _normalise_job(d["job"])
-    desc = _service_check(kind, full_job, max_steps)
+    desc = _core_check(kind, full_job, max_steps)
     job = {k: v for k, v in full_job.items() if k not in ("preset", "model")}
     _check_job_numbers(kind, job, max_steps)
     _check_job_rest(kind, job, desc, nested=False)

@@ -159,16 +159,24 @@ class _CacheDir:
                 os.environ["ROPEARM_CACHE_DIR"] = self.old
 
 
+def core_spec(kind: str, job: dict):
+    """The job core's spec of a task's job (its sweep-only fields left out)."""
+    from .. import jobs
+    from .spec import core_job
+
+    return jobs.parse(kind, core_job(kind, job), where="job.")
+
+
 def model_options(kind: str, job: dict) -> dict:
-    """The ``Model`` options (variant, formulation, Jacobian) a job of ``kind`` needs."""
-    if kind != "simulation":  # the analyses work on the elastic model
-        return {"variant": "elastic", "formulation": None, "jacobian": False}
-    implicit = "implicit-midpoint" in (job["method"], job.get("reference_method"))
-    return {
-        "variant": job["variant"],
-        "formulation": job["formulation"],
-        "jacobian": implicit,
-    }
+    """The ``Model`` options (variant, formulation, Jacobian) a job of ``kind`` needs: the
+    job core's, with the Jacobian also for an implicit reference run."""
+    from .. import jobs
+
+    opts = jobs.model_options(core_spec(kind, job))
+    if kind == "simulation" and job.get("reference_method") == "implicit-midpoint":
+        opts["jacobian"] = True
+    opts.pop("capstan")
+    return opts
 
 
 def base_model(base: Base, description) -> Any:
@@ -285,15 +293,9 @@ def _compute(base: Base, params: dict) -> tuple[dict, str, str]:
 
 
 def _modal(model, job: dict) -> dict:
-    from ..modal import modal_analysis
+    from .. import jobs
 
-    res = modal_analysis(
-        model,
-        kc_scale=job["kc_scale"],
-        kd_scale=job["kd_scale"],
-        exact=job["exact"],
-        variant=job["variant"],
-    )
+    res = jobs.execute(core_spec("modal", job), model).value
     out = dict(res.summary())
     out.pop("frequencies_hz", None)
     if res.reduced is not None:
@@ -302,65 +304,13 @@ def _modal(model, job: dict) -> dict:
     return out
 
 
-def bounded_step_bound(
-    model, method: str, *, guess: float, t_end: float, rel_tol: float, span: float = 64.0
-) -> tuple[float, int]:
-    """The largest stable step (s) by the bisection of
-    :func:`ropearm.stability.measured_step_bound` (the same probes, the same criterion), but
-    searching only within ``[guess / span, guess * span]``: a model that is unstable at
-    every step (buckled by its pretension) raises :class:`PhysicsFailure` instead of
-    halving the step for ever. Also returns the number of simulations."""
-    from ..stability import is_stable
-
-    lo, hi = 0.5 * guess, 2.0 * guess
-    runs = 0
-
-    def stable(dt: float) -> bool:
-        nonlocal runs
-        runs += 1
-        return is_stable(model, dt, method, t_end)
-
-    while not stable(lo):
-        hi, lo = lo, 0.5 * lo
-        if lo < guess / span:
-            raise PhysicsFailure(
-                f"no stable {method} step down to {hi:.3g} s ({span:g} x below the predicted "
-                f"bound {guess:.3g} s): the rest state is unstable (for example buckled by "
-                "the rope pretension)"
-            )
-    while stable(hi):
-        lo, hi = hi, 2.0 * hi
-        if hi > guess * span:
-            raise PhysicsFailure(
-                f"every {method} step up to {lo:.3g} s ({span:g} x the predicted bound) is "
-                "stable: the bound is not where the vibration analysis puts it"
-            )
-    while hi - lo > rel_tol * lo:
-        mid = 0.5 * (lo + hi)
-        lo, hi = (mid, hi) if stable(mid) else (lo, mid)
-    return lo, runs
-
-
 def _stability(model, job: dict) -> tuple[dict, str, str]:
-    from ..stability import stability_analysis
+    from .. import jobs
 
-    res = stability_analysis(model, job["method"], measure=False, variant=job["variant"])
-    out = dict(res.summary())
-    if job["measure"]:
-        try:
-            dt, runs = bounded_step_bound(
-                model,
-                job["method"],
-                guess=res.predicted_dt_max_s,
-                t_end=job["t_end"],
-                rel_tol=job["rel_tol"],
-            )
-        except PhysicsFailure as exc:
-            return out, "diverged", str(exc)
-        out["measured_dt_max_s"] = dt
-        out["measured_over_predicted"] = dt / res.predicted_dt_max_s
-        out["bisection_runs"] = runs
-    return out, "succeeded", ""
+    outcome = jobs.execute(core_spec("stability", job), model)
+    out = dict(outcome.summary)
+    out.pop("bisection", None)
+    return out, ("succeeded" if outcome.ok else "diverged"), outcome.message
 
 
 def _reference_tip(model, x0, inputs, job: dict) -> np.ndarray:
@@ -403,42 +353,22 @@ def _reference_tip(model, x0, inputs, job: dict) -> np.ndarray:
 
 
 def _simulation(model, job: dict, max_steps: int) -> tuple[dict, str, str]:
-    from ..sim.simulate import simulate
-    from ..sim.state import example2_inputs, initial_state
+    from .. import jobs
 
-    x0 = initial_state(model, job["initial_state"])
-    inputs = job["inputs"]
-    if inputs is None and model.variant == "rigid":
-        inputs = example2_inputs(model)
-    dt = job["dt"]
-    if dt == "auto":
-        from ..stability import stability_analysis
-
-        elastic = model if model.variant == "elastic" else model.with_variant("elastic")
-        dt = 0.9 * stability_analysis(elastic).predicted_dt_max_s
-        if job["t_end"] / dt > max_steps:
-            raise ModelError(
-                "job.t_end", f"{job['t_end'] / dt:.3g} steps (dt = 'auto') is over {max_steps}"
-            )
-    res = simulate(
-        model,
-        x0,
-        t_end=job["t_end"],
-        dt=dt,
-        inputs=inputs,
-        decimation=job["decimation"],
-        method=job["method"],
-        energy_limit_factor=job["energy_limit_factor"],
-    )
-    out = dict(res.summary())
-    out["dt_s"] = dt
+    spec = core_spec("simulation", job)
+    outcome = jobs.execute(spec, model, limits=jobs.JobLimits(max_steps=max_steps))
+    res = outcome.value
+    out = dict(outcome.summary)
+    out["dt_s"] = res.metadata["settings"]["dt_s"]
     tip = res.output("tip_position")
     out["tip_x_m"], out["tip_y_m"], out["tip_z_m"] = (float(v) for v in tip[-1])
     out["tip_displacement_m"] = float(np.linalg.norm(tip[-1] - tip[0]))
     out["max_constraint_violation_rad"] = float(np.max(res.output("constraint_violation")[:, 0]))
-    if res.diverged:
+    if not outcome.ok:
         return out, "diverged", res.message
     if job["reference_dt"] is not None:
+        x0 = res.states[0]
+        inputs = jobs.drive_inputs(spec, model.description)
         out["tip_error_m"] = float(np.linalg.norm(tip[-1] - _reference_tip(model, x0, inputs, job)))
     return out, "succeeded", ""
 

@@ -1,12 +1,15 @@
 /*
  * ropearm compiled time loop: fixed-step explicit Runge-Kutta integration of the
  * CasADi-generated right-hand side, input signals evaluated in C, decimated output.
+ * The public API, status codes and signal kinds are declared in ropearm_loop.h.
  *
  * Everything here is reentrant: no global mutable state; every call allocates its own work
  * arrays, so one library serves many threads and simulations at once.
  *
  * Units: SI. State, input and parameter layouts: ropearm/dynamics/layout.py.
  */
+#include "ropearm_loop.h"
+
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
@@ -20,45 +23,28 @@
 
 #define RA_TWO_PI 6.283185307179586476925286766559
 
-#define RA_OK 0
-#define RA_NONFINITE 1
-#define RA_ENERGY 2
-#define RA_BADSIGNAL 3
-#define RA_NOMEM 4
-#define RA_NEWTON 5
-
 /* ---------------------------------------------------------------- input signals */
-/*
- * A signal table is a flat array: for every input channel, [kind, n, n parameters].
- *   kind 0 constant: [value]
- *   kind 1 ramp:     [t_start, t_end, value_start, value_end] (held outside [t_start, t_end])
- *   (rates are right derivatives: at a corner the rate of the segment that starts there)
- *   kind 2 sine:     [offset, amplitude, frequency_hz, phase_rad]
- *   kind 3 table:    [m, t_0..t_(m-1), v_0..v_(m-1)] piecewise linear, held outside
- *   kind 4 linear:   [t_0, value, slope]: value + slope (t - t_0) (the FMU's inputs)
- * Channels: l_drive of every rope (their time derivative gives l_drive_rate), then the
- * 12 wrench components (platform force, platform torque, tip force, tip torque).
- */
+/* The signal table and its kinds (RaSignalKind): see ropearm_loop.h. */
 static double sig_eval(const double* s, double t, double* rate) {
   int kind = (int)s[0];
   const double* a = s + 2;
   *rate = 0.0;
   switch (kind) {
-    case 0:
+    case RA_SIGNAL_CONSTANT:
       return a[0];
-    case 1: {
+    case RA_SIGNAL_RAMP: {
       double t0 = a[0], t1 = a[1], v0 = a[2], v1 = a[3];
       if (t < t0) return v0;
       if (t >= t1) return v1;
       *rate = (v1 - v0) / (t1 - t0);
       return v0 + (t - t0) * *rate;
     }
-    case 2: {
+    case RA_SIGNAL_SINE: {
       double w = RA_TWO_PI * a[2];
       *rate = a[1] * w * cos(w * t + a[3]);
       return a[0] + a[1] * sin(w * t + a[3]);
     }
-    case 3: {
+    case RA_SIGNAL_TABLE: {
       long m = (long)a[0];
       const double* ts = a + 1;
       const double* vs = a + 1 + m;
@@ -72,7 +58,7 @@ static double sig_eval(const double* s, double t, double* rate) {
       *rate = (vs[hi] - vs[lo]) / (ts[hi] - ts[lo]);
       return vs[lo] + (t - ts[lo]) * *rate;
     }
-    case 4:
+    case RA_SIGNAL_LINEAR:
       *rate = a[2];
       return a[1] + a[2] * (t - a[0]);
     default:
@@ -97,7 +83,8 @@ static void inputs_at(const double* sig, const long* offsets, long n_ropes, doub
     u[r] = sig_eval(sig + offsets[r], t, &rate);
     u[n_ropes + r] = rate;
   }
-  for (long c = 0; c < 12; ++c) u[2 * n_ropes + c] = sig_eval(sig + offsets[n_ropes + c], t, &rate);
+  for (long c = 0; c < RA_LOOP_N_WRENCH; ++c)
+    u[2 * n_ropes + c] = sig_eval(sig + offsets[n_ropes + c], t, &rate);
 }
 
 /* ---------------------------------------------------------------- generated calls */
@@ -157,50 +144,50 @@ int ropearm_n_y(void) { return (int)ropearm_outputs_sparsity_out(0)[0]; }
 
 int ropearm_eval_derived(const double* p, double* d) {
   ra_work wk;
-  if (work_alloc(&wk)) { work_free(&wk); return RA_NOMEM; }
+  if (work_alloc(&wk)) { work_free(&wk); return RA_LOOP_NOMEM; }
   wk.arg[0] = p;
   wk.res[0] = d;
   ropearm_derived(wk.arg, wk.res, wk.iw, wk.w, 0);
   work_free(&wk);
-  return RA_OK;
+  return RA_LOOP_OK;
 }
 
 int ropearm_eval_ode(const double* x, const double* u, const double* p, const double* d,
                      double* xdot) {
   ra_work wk;
-  if (work_alloc(&wk)) { work_free(&wk); return RA_NOMEM; }
+  if (work_alloc(&wk)) { work_free(&wk); return RA_LOOP_NOMEM; }
   call4(ropearm_ode, &wk, x, u, p, d, xdot);
   work_free(&wk);
-  return RA_OK;
+  return RA_LOOP_OK;
 }
 
 int ropearm_eval_outputs(const double* x, const double* u, const double* p, const double* d,
                          double* y) {
   ra_work wk;
-  if (work_alloc(&wk)) { work_free(&wk); return RA_NOMEM; }
+  if (work_alloc(&wk)) { work_free(&wk); return RA_LOOP_NOMEM; }
   call4(ropearm_outputs, &wk, x, u, p, d, y);
   work_free(&wk);
-  return RA_OK;
+  return RA_LOOP_OK;
 }
 
 /* The same right-hand side evaluated n times (for benchmarks: no call overhead). */
 int ropearm_repeat_ode(const double* x, const double* u, const double* p, const double* d,
                        double* xdot, long n) {
   ra_work wk;
-  if (work_alloc(&wk)) { work_free(&wk); return RA_NOMEM; }
+  if (work_alloc(&wk)) { work_free(&wk); return RA_LOOP_NOMEM; }
   for (long i = 0; i < n; ++i) call4(ropearm_ode, &wk, x, u, p, d, xdot);
   work_free(&wk);
-  return RA_OK;
+  return RA_LOOP_OK;
 }
 
 /* Inputs u at time t from a signal table (for checks and for the Python side). */
 int ropearm_eval_inputs(const double* sig, long sig_len, long n_ropes, double t, double* u) {
-  long* off = (long*)malloc(sizeof(long) * (size_t)(n_ropes + 12));
-  if (!off) return RA_NOMEM;
-  int bad = sig_index(sig, sig_len, n_ropes + 12, off);
+  long* off = (long*)malloc(sizeof(long) * (size_t)(n_ropes + RA_LOOP_N_WRENCH));
+  if (!off) return RA_LOOP_NOMEM;
+  int bad = sig_index(sig, sig_len, n_ropes + RA_LOOP_N_WRENCH, off);
   if (!bad) inputs_at(sig, off, n_ropes, t, u);
   free(off);
-  return bad ? RA_BADSIGNAL : RA_OK;
+  return bad ? RA_LOOP_BADSIGNAL : RA_LOOP_OK;
 }
 
 static void normalise_quaternion(double* x) {
@@ -227,17 +214,17 @@ static int record_sample(ra_work* wk, const double* sig, const long* off, long n
   *n_done = s + 1;
   *t_stop = t;
   double energy = y[i_ke] + y[i_ke + 1] + y[i_ke + 2];
-  if (!isfinite(energy)) return RA_NONFINITE;
-  return energy > energy_limit ? RA_ENERGY : RA_OK;
+  if (!isfinite(energy)) return RA_LOOP_NONFINITE;
+  return energy > energy_limit ? RA_LOOP_ENERGY : RA_LOOP_OK;
 }
 
 /*
  * Integrate with the explicit Runge-Kutta tableau (a: s x s row major, b, c) from state x at
  * time t0 with step dt. Writes n_out samples, each after `decim` steps: time to out_t,
  * state to out_x (n_x each), outputs to out_y (n_y each). x holds the last state on return.
- * Stops early with RA_NONFINITE when the state stops being finite or RA_ENERGY when the
- * total energy (kinetic + elastic, from the outputs) exceeds energy_limit; *n_done is the
- * number of samples written and *t_stop the time reached.
+ * Stops early with RA_LOOP_NONFINITE when the state stops being finite or RA_LOOP_ENERGY
+ * when the total energy (kinetic + elastic, from the outputs) exceeds energy_limit; *n_done
+ * is the number of samples written and *t_stop the time reached.
  */
 int ropearm_integrate(const double* p, const double* d, double* x, double t0, double dt,
                       long n_out, long decim, const double* sig, long sig_len, long n_ropes,
@@ -245,21 +232,21 @@ int ropearm_integrate(const double* p, const double* d, double* x, double t0, do
                       double energy_limit, double* out_t, double* out_x, double* out_y,
                       long* n_done, double* t_stop) {
   const int nx = ropearm_n_x(), nu = ropearm_n_u();
-  int status = RA_OK;
+  int status = RA_LOOP_OK;
   *n_done = 0;
   *t_stop = t0;
-  long* off = (long*)malloc(sizeof(long) * (size_t)(n_ropes + 12));
+  long* off = (long*)malloc(sizeof(long) * (size_t)(n_ropes + RA_LOOP_N_WRENCH));
   double* k = (double*)malloc(sizeof(double) * (size_t)(nx * stages));
   double* xs = (double*)malloc(sizeof(double) * (size_t)nx);
   double* u = (double*)malloc(sizeof(double) * (size_t)nu);
   ra_work wk;
   int wk_bad = work_alloc(&wk);
   if (!off || !k || !xs || !u || wk_bad) {
-    status = RA_NOMEM;
+    status = RA_LOOP_NOMEM;
     goto done;
   }
-  if (sig_index(sig, sig_len, n_ropes + 12, off)) {
-    status = RA_BADSIGNAL;
+  if (sig_index(sig, sig_len, n_ropes + RA_LOOP_N_WRENCH, off)) {
+    status = RA_LOOP_BADSIGNAL;
     goto done;
   }
   long step = 0;
@@ -283,7 +270,7 @@ int ropearm_integrate(const double* p, const double* d, double* x, double t0, do
       normalise_quaternion(x);
       for (int j = 0; j < nx; ++j) {
         if (!isfinite(x[j])) {
-          status = RA_NONFINITE;
+          status = RA_LOOP_NONFINITE;
           *t_stop = t0 + (double)(step + 1) * dt;
           goto done;
         }
@@ -291,7 +278,7 @@ int ropearm_integrate(const double* p, const double* d, double* x, double t0, do
     }
     status = record_sample(&wk, sig, off, n_ropes, x, p, d, u, t0 + (double)step * dt, s,
                            energy_limit, out_t, out_x, out_y, n_done, t_stop);
-    if (status != RA_OK) goto done;
+    if (status != RA_LOOP_OK) goto done;
   }
 done:
   work_free(&wk);
@@ -326,10 +313,10 @@ static void jvp_call(ra_work* wk, const double* x, const double* u, const double
 int ropearm_eval_jvp(const double* x, const double* u, const double* p, const double* d,
                      const double* dx, double* out) {
   ra_work wk;
-  if (work_alloc(&wk)) { work_free(&wk); return RA_NOMEM; }
+  if (work_alloc(&wk)) { work_free(&wk); return RA_LOOP_NOMEM; }
   jvp_call(&wk, x, u, p, d, dx, out);
   work_free(&wk);
-  return RA_OK;
+  return RA_LOOP_OK;
 }
 
 /* LU with partial pivoting of the n x n row-major matrix a, in place; 0 on success. */
@@ -398,10 +385,10 @@ int ropearm_integrate_implicit(const double* p, const double* d, double* x, doub
                                int max_iter, double energy_limit, double* out_t, double* out_x,
                                double* out_y, long* n_done, double* t_stop, long* stats) {
   const int nx = ropearm_n_x(), nu = ropearm_n_u();
-  int status = RA_OK;
+  int status = RA_LOOP_OK;
   *n_done = 0;
   *t_stop = t0;
-  long* off = (long*)malloc(sizeof(long) * (size_t)(n_ropes + 12));
+  long* off = (long*)malloc(sizeof(long) * (size_t)(n_ropes + RA_LOOP_N_WRENCH));
   double* lu = (double*)malloc(sizeof(double) * (size_t)nx * (size_t)nx);
   int* piv = (int*)malloc(sizeof(int) * (size_t)nx);
   double* y = (double*)malloc(sizeof(double) * (size_t)nx * 5);
@@ -409,8 +396,11 @@ int ropearm_integrate_implicit(const double* p, const double* d, double* x, doub
   ra_work wk;
   int wk_bad = work_alloc(&wk);
   int have_lu = 0;
-  if (!off || !lu || !piv || !y || !u || wk_bad) { status = RA_NOMEM; goto done; }
-  if (sig_index(sig, sig_len, n_ropes + 12, off)) { status = RA_BADSIGNAL; goto done; }
+  if (!off || !lu || !piv || !y || !u || wk_bad) { status = RA_LOOP_NOMEM; goto done; }
+  if (sig_index(sig, sig_len, n_ropes + RA_LOOP_N_WRENCH, off)) {
+    status = RA_LOOP_BADSIGNAL;
+    goto done;
+  }
   double* mid = y + nx;
   double* f = y + 2 * nx;
   double* r = y + 3 * nx;
@@ -427,7 +417,7 @@ int ropearm_integrate_implicit(const double* p, const double* d, double* x, doub
         if (!have_lu || attempt > 0) {
           for (int j = 0; j < nx; ++j) mid[j] = 0.5 * (x[j] + y[j]);
           if (newton_matrix(&wk, mid, u, p, d, dt, nx, lu, piv, e, r)) {
-            status = RA_NEWTON;
+            status = RA_LOOP_NEWTON;
             goto fail;
           }
           have_lu = 1;
@@ -451,16 +441,16 @@ int ropearm_integrate_implicit(const double* p, const double* d, double* x, doub
           prev = worst;
         }
       }
-      if (!converged) { status = RA_NEWTON; goto fail; }
+      if (!converged) { status = RA_LOOP_NEWTON; goto fail; }
       memcpy(x, y, sizeof(double) * (size_t)nx);
       normalise_quaternion(x);
       for (int j = 0; j < nx; ++j) {
-        if (!isfinite(x[j])) { status = RA_NONFINITE; goto fail; }
+        if (!isfinite(x[j])) { status = RA_LOOP_NONFINITE; goto fail; }
       }
     }
     status = record_sample(&wk, sig, off, n_ropes, x, p, d, u, t0 + (double)step * dt, s,
                            energy_limit, out_t, out_x, out_y, n_done, t_stop);
-    if (status != RA_OK) goto done;
+    if (status != RA_LOOP_OK) goto done;
   }
   goto done;
 fail:

@@ -1,0 +1,109 @@
+"""The one compile path of ropearm's C: the model library and the FMU binaries.
+
+Two kinds of source, one flag set each, the same in both builds:
+
+- ``generated``: the CasADi-generated model code, large straight-line functions (``-O1``);
+- ``handwritten``: the time loop, the FMU core and wrappers (``-O2``).
+
+Both are position independent with hidden symbols (``-fvisibility=hidden``): what a shared
+object exports is declared in the sources (``RA_LOOP_API`` in ``csrc/ropearm_loop.h`` when
+the library build defines ``RA_LOOP_EXPORT``; the FMI headers' ``FMI2_Export`` /
+``FMI3_Export``). Sources compile in parallel; the shared object links against libm only.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import subprocess
+import tempfile
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+from .cache import compiler
+
+_COMMON = ("-fPIC", "-fvisibility=hidden", "-fno-math-errno", "-fno-trapping-math")
+#: compiler flags by kind of source
+FLAGS: dict[str, tuple[str, ...]] = {
+    "generated": ("-O1", *_COMMON),
+    "handwritten": ("-O2", *_COMMON),
+}
+LINK_FLAGS = ("-shared",)
+LIBS = ("-lm",)
+
+Progress = Callable[[str, float], None]
+
+
+@dataclass(frozen=True)
+class Job:
+    """One translation unit: ``source`` compiled to ``obj`` with the flags of ``kind``,
+    the preprocessor ``defines`` (``NAME`` or ``NAME=value``) and ``include_dirs``."""
+
+    source: Path
+    obj: Path
+    kind: str
+    defines: tuple[str, ...] = ()
+    include_dirs: tuple[Path, ...] = ()
+
+    def command(self, cc: str) -> list[str]:
+        """The compiler command line of this job."""
+        if self.kind not in FLAGS:
+            raise ValueError(f"kind of source must be one of {sorted(FLAGS)}, got {self.kind!r}")
+        return [
+            cc,
+            *FLAGS[self.kind],
+            *(f"-D{d}" for d in self.defines),
+            *(f"-I{d}" for d in self.include_dirs),
+            "-c",
+            str(self.source),
+            "-o",
+            str(self.obj),
+        ]
+
+
+def key_flags() -> list[str]:
+    """Every flag that shapes a build, tagged by kind (part of the library's cache key)."""
+    tagged = [f"{kind}:{flag}" for kind, flags in FLAGS.items() for flag in flags]
+    return [*tagged, *(f"link:{f}" for f in (*LINK_FLAGS, *LIBS))]
+
+
+def compile_objects(
+    jobs: Sequence[Job],
+    progress: Progress | None = None,
+    stage: str = "compile",
+    expected_s: float = 2.0,
+) -> list[Path]:
+    """Compile every job at once (one compiler process each); returns the objects.
+
+    ``progress(stage, fraction)`` is called every 0.1 s with the elapsed time over
+    ``expected_s`` (s), capped at 0.95. A failing compile raises RuntimeError with the end of
+    the compiler's messages, after every other job has finished.
+    """
+    cc = compiler()
+    t0 = time.perf_counter()
+    with contextlib.ExitStack() as stack:
+        running = []
+        for job in jobs:
+            # messages to a file, not a pipe: a chatty compiler cannot block on a full pipe
+            err = stack.enter_context(tempfile.TemporaryFile(mode="w+"))
+            proc = stack.enter_context(subprocess.Popen(job.command(cc), stderr=err, text=True))
+            running.append((job, proc, err))
+        while any(p.poll() is None for _, p, _ in running):
+            if progress is not None:
+                progress(stage, min(0.95, (time.perf_counter() - t0) / expected_s))
+            time.sleep(0.1)
+        for job, p, err in running:
+            if p.returncode != 0:
+                err.seek(0)
+                raise RuntimeError(f"compiling {job.source.name} failed:\n{err.read()[-4000:]}")
+    return [job.obj for job in jobs]
+
+
+def link_shared(objects: Sequence[Path], target: Path) -> Path:
+    """Link ``objects`` into the shared object ``target`` (with libm); returns it."""
+    cmd = [compiler(), *LINK_FLAGS, "-o", str(target), *map(str, objects), *LIBS]
+    proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
+    if proc.returncode != 0:
+        raise RuntimeError(f"linking {target.name} failed:\n{proc.stderr[-4000:]}")
+    return target

@@ -1,0 +1,75 @@
+"""The one job core under every front end (CLI, HTTP service, sweeps, FMU builder, viewer).
+
+A job is a validated spec (:mod:`ropearm.jobs.specs`); :mod:`ropearm.jobs.pipeline` checks
+it, builds its model and runs it::
+
+    from ropearm import jobs
+    job = jobs.parse("simulation", {"preset": "small", "t_end": 0.1, "dt": 1e-4})
+    outcome = jobs.run(job)          # JobOutcome: value (a SimulationResult), summary, ok
+"""
+
+from .pipeline import (
+    CheckedJob,
+    JobOutcome,
+    ProgressFn,
+    build_model,
+    check,
+    check_run_size,
+    description_of,
+    drive_inputs,
+    drive_key,
+    execute,
+    initial_state_fields,
+    label,
+    model_options,
+    parse,
+    pydantic_error,
+    resolve_step,
+    run,
+    topology_of,
+)
+from .specs import (
+    JOB_TYPES,
+    KINDS,
+    FmuJob,
+    Job,
+    JobLimits,
+    ModalJob,
+    ModelChoice,
+    SimulationJob,
+    StabilityJob,
+    SweepJob,
+    kind_of,
+)
+
+__all__ = [
+    "JOB_TYPES",
+    "KINDS",
+    "CheckedJob",
+    "FmuJob",
+    "Job",
+    "JobLimits",
+    "JobOutcome",
+    "ModalJob",
+    "ModelChoice",
+    "ProgressFn",
+    "SimulationJob",
+    "StabilityJob",
+    "SweepJob",
+    "build_model",
+    "check",
+    "check_run_size",
+    "description_of",
+    "drive_inputs",
+    "drive_key",
+    "execute",
+    "initial_state_fields",
+    "kind_of",
+    "label",
+    "model_options",
+    "parse",
+    "pydantic_error",
+    "resolve_step",
+    "run",
+    "topology_of",
+]

@@ -1,0 +1,439 @@
+"""The job pipeline: parse and check a job, build its model, run it.
+
+Every front end (``ropearm`` CLI, HTTP service, sweeps, FMU builder, viewer) goes through
+these functions, so a default, a limit or a rule is defined once:
+
+* :func:`parse` turns a dict into a job spec (:mod:`ropearm.jobs.specs`), errors naming the
+  field;
+* :func:`check` validates everything that can be checked without generating code (model
+  description, topology, initial state, inputs, step and output limits);
+* :func:`build_model` compiles (or loads) the model a job needs;
+* :func:`run` runs a job, :func:`execute` runs it on a model the caller already has (the
+  sweeps keep one compiled model per topology).
+
+Defaults defined here: the initial state of a simulation is Numerical Example 1's; the
+rigid variant, whose input is the motor tension, holds every motor at the rope's pretension;
+``dt = "auto"`` is :func:`ropearm.stability.auto_step`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from pydantic import BaseModel, ValidationError
+
+from ..model.description import ModelDescription
+from ..model.errors import ModelError
+from .specs import (
+    JOB_TYPES,
+    FmuJob,
+    Job,
+    JobLimits,
+    ModalJob,
+    SimulationJob,
+    StabilityJob,
+    SweepJob,
+    kind_of,
+)
+
+#: ``progress(stage, fraction, done)``: stage ``build``, ``simulate``, ``tasks``, ``fmu``;
+#: fraction of that stage in [0, 1]; done: simulated time (s) or tasks done, else None
+ProgressFn = Callable[[str, float, float | None], None]
+DEFAULT_PRESET = "paper"
+
+
+@dataclass
+class JobOutcome:
+    """What a job gave: ``value`` (a SimulationResult, ModalResult, StabilityResult, the
+    FMU's path or a SweepResult), its JSON-safe ``summary`` figures, whether it succeeded
+    (``ok``; a diverged run or a model without a stable step is not) and why not."""
+
+    kind: str
+    value: Any
+    summary: dict[str, Any] = field(default_factory=dict)
+    ok: bool = True
+    message: str = ""
+
+
+# ---------------------------------------------------------------------------- parsing
+def parse(kind: str, data: Mapping[str, Any] | BaseModel, where: str = "") -> Job:
+    """The job spec of ``kind`` from ``data`` (a dict, or a spec already); a
+    :class:`ModelError` naming the field (prefixed by ``where``) otherwise."""
+    if kind not in JOB_TYPES:
+        raise ModelError(where + "kind" if where else "kind", f"must be one of {list(JOB_TYPES)}")
+    cls = JOB_TYPES[kind]
+    if isinstance(data, cls):
+        return data
+    if isinstance(data, BaseModel):
+        data = data.model_dump()
+    try:
+        return cls.model_validate(dict(data))
+    except ValidationError as exc:
+        raise pydantic_error(exc, where) from None
+    except TypeError:
+        raise ModelError(where.rstrip(".") or "job", "must be an object") from None
+
+
+def pydantic_error(exc: ValidationError, where: str = "") -> ModelError:
+    """The first error of a pydantic validation as a :class:`ModelError` with its field
+    path (``a.b[2].c``)."""
+    err = exc.errors()[0]
+    path = ""
+    for part in err.get("loc", ()):
+        path += f"[{part}]" if isinstance(part, int) else (f".{part}" if path else str(part))
+    msg = str(err.get("msg", exc)).removeprefix("Value error, ")
+    got = err.get("input")
+    text = f"{msg}, got {got!r}" if got is not None and not isinstance(got, dict) else msg
+    name = (where + path) if path else (where.rstrip(".") or "body")
+    return ModelError(name, text)
+
+
+def _prefixed(exc: ModelError, prefix: str) -> ModelError:
+    return ModelError(f"{prefix}.{exc.field}" if exc.field else prefix, exc.reason)
+
+
+# ---------------------------------------------------------------------------- the model
+def description_of(job: Job) -> ModelDescription:
+    """The model description of a job (``preset`` or ``model``; neither: ``paper``)."""
+    from ..model.presets import preset
+
+    if job.preset is not None and job.model is not None:
+        raise ModelError("preset", "give either preset or model, not both")
+    if job.model is None:
+        try:
+            return preset(job.preset or DEFAULT_PRESET)
+        except ValueError as exc:
+            raise ModelError("preset", str(exc).split(": ", 1)[-1]) from None
+    try:
+        return ModelDescription.from_dict(job.model)
+    except ModelError as exc:
+        raise _prefixed(exc, "model") from None
+
+
+def model_options(job: Job) -> dict[str, Any]:
+    """The options of :class:`ropearm.Model` a job needs (variant, formulation, capstan,
+    jacobian). The analyses work on the elastic model."""
+    if isinstance(job, SimulationJob):
+        return {
+            "variant": job.variant,
+            "formulation": job.formulation,
+            "capstan": None,
+            "jacobian": job.method == "implicit-midpoint",
+        }
+    if isinstance(job, FmuJob):
+        return {
+            "variant": job.variant,
+            "formulation": job.formulation,
+            "capstan": True if job.friction else None,
+            "jacobian": job.method == "implicit",
+        }
+    return {"variant": "elastic", "formulation": None, "capstan": None, "jacobian": False}
+
+
+def topology_of(job: Job, description: ModelDescription):
+    """The :class:`~ropearm.dynamics.topology.Topology` of a job's model (nothing built);
+    a combination the variants refuse is a ModelError naming ``formulation`` or ``method``."""
+    from ..dynamics.topology import Topology
+
+    opts = model_options(job)
+    try:
+        return Topology.of(description, **opts)
+    except ModelError:
+        raise
+    except ValueError as exc:
+        name = "method" if opts["jacobian"] else "formulation"
+        raise ModelError(name, str(exc)) from None
+
+
+def build_model(job: Job, progress: ProgressFn | None = None):
+    """The compiled :class:`ropearm.Model` of a job (from the cache, or built now)."""
+    from ..compiled import Model
+
+    desc = description_of(job)
+    opts = model_options(job)
+    build_progress = None
+    if progress is not None:
+
+        def build_progress(stage: str, fraction: float) -> None:
+            progress(f"build: {stage}", fraction, None)
+
+    return Model(desc, progress=build_progress, **opts)
+
+
+# ---------------------------------------------------------------------------- defaults
+def drive_key(variant: str) -> str:
+    """The drive channel of a variant: motor tension (N) for ``rigid``, else reel-in (m)."""
+    return "motor_tension" if variant == "rigid" else "l_drive"
+
+
+def drive_inputs(job: SimulationJob, description: ModelDescription) -> dict | None:
+    """The job's inputs; for the rigid variant without inputs, every motor tension at the
+    rope's pretension T0 (N) (Numerical Example 2 as the paper states it)."""
+    from ..sim.state import example2_inputs
+
+    if job.inputs is None and job.variant == "rigid":
+        return example2_inputs(description)
+    return job.inputs
+
+
+def initial_state_fields(job: SimulationJob) -> dict:
+    """The job's initial-state fields; Numerical Example 1's when none are given."""
+    from ..sim.state import EXAMPLE1_STATE
+
+    return dict(job.initial_state) if job.initial_state is not None else dict(EXAMPLE1_STATE)
+
+
+def resolve_step(job: SimulationJob, model) -> float:
+    """The job's step (s): ``dt``, or :func:`ropearm.stability.auto_step` for ``auto``."""
+    from ..stability import auto_step
+
+    return auto_step(model, job.method) if job.dt == "auto" else float(job.dt)
+
+
+def check_run_size(job: SimulationJob, dt: float, nx: int, ny: int, limits: JobLimits) -> None:
+    """Steps and result size of a simulation against ``limits`` (ModelError naming the
+    field to change)."""
+    if dt > job.t_end:
+        raise ModelError("dt", f"must be <= t_end = {job.t_end} s, got {dt!r}")
+    steps = job.t_end / dt
+    auto = " (dt = 'auto')" if job.dt == "auto" else ""
+    if steps > limits.max_steps:
+        raise ModelError(
+            "t_end",
+            f"t_end / dt = {steps:.3g} steps{auto} is over the limit of {limits.max_steps} "
+            "steps per job",
+        )
+    size = (steps / job.decimation + 2) * (nx + ny) * 8
+    if size > limits.max_output_bytes:
+        raise ModelError(
+            "decimation",
+            f"the result would take {size:.3g} bytes, over the limit of "
+            f"{limits.max_output_bytes} bytes; increase decimation",
+        )
+
+
+# ---------------------------------------------------------------------------- checks
+@dataclass(frozen=True)
+class CheckedJob:
+    """A job that passed :func:`check`: its normalised dict (defaults filled in) and its
+    size (simulated time in s of a simulation, tasks of a sweep, else 0)."""
+
+    spec: dict[str, Any]
+    size: float
+
+
+def check(job: Job, limits: JobLimits | None = None) -> CheckedJob:
+    """Validate everything about ``job`` that needs no generated code. Raises
+    :class:`ModelError` naming the field."""
+    limits = limits or JobLimits()
+    if isinstance(job, SweepJob):
+        from ..sweep import load_spec
+
+        spec = job.model_dump(exclude_none=True)
+        loaded = load_spec(spec, task_limit=limits.max_sweep_tasks, max_steps=limits.max_steps)
+        return CheckedJob(spec, float(loaded.n_tasks))
+    desc = description_of(job)
+    top = topology_of(job, desc)
+    if isinstance(job, SimulationJob):
+        _check_simulation(job, desc, top, limits)
+    elif isinstance(job, ModalJob):
+        if job.exact and job.variant != "elastic":
+            raise ModelError("exact", "the exact linearization is of the elastic model")
+    elif isinstance(job, StabilityJob):
+        _check_stability(job)
+    elif isinstance(job, FmuJob) and job.method == "implicit" and top.formulation == "expansion":
+        raise ModelError("method", "implicit needs the reduced formulation of the rigid variants")
+    return CheckedJob(job.model_dump(), job.t_end if isinstance(job, SimulationJob) else 0.0)
+
+
+def _check_simulation(job: SimulationJob, desc, top, limits: JobLimits) -> None:
+    from ..dynamics.layout import output_layout
+    from ..sim.signals import InputSchedule
+    from ..sim.state import state_vector
+
+    state_vector(top, desc, initial_state_fields(job))
+    InputSchedule.parse(drive_inputs(job, desc), top.n_ropes, drive_key=drive_key(job.variant))
+    if job.dt != "auto":
+        check_run_size(job, float(job.dt), top.nx, output_layout(top).size, limits)
+
+
+def _check_stability(job: StabilityJob) -> None:
+    from ..sim.tableaux import tableau
+    from ..stability import imaginary_axis_bound
+
+    if job.measure:
+        if job.variant != "elastic":
+            raise ModelError("measure", "the measured bound simulates the elastic variant only")
+        if imaginary_axis_bound(tableau(job.method)) == 0.0:
+            raise ModelError(
+                "measure",
+                f"{job.method} has no stability interval on the imaginary axis: every step "
+                "amplifies the undamped modes, there is no bound to measure",
+            )
+
+
+def label(job: Job) -> str:
+    """A short human label of a job (job lists, the viewer): model, variant, main setting."""
+    if isinstance(job, SweepJob):
+        return f"sweep {job.name}"
+    name = job.preset or ((job.model or {}).get("name") if job.model else None) or DEFAULT_PRESET
+    if isinstance(job, SimulationJob):
+        return f"{name}, {job.variant}, t_end {job.t_end:g} s"
+    if isinstance(job, FmuJob):
+        return f"{name}, {job.variant}, FMI {job.fmi}"
+    return f"{name}, {kind_of(job)} {job.variant}"
+
+
+# ---------------------------------------------------------------------------- running
+def run(
+    job: Job,
+    *,
+    progress: ProgressFn | None = None,
+    snapshot: Callable[[Any], None] | None = None,
+    limits: JobLimits | None = None,
+    out: str | Path | None = None,
+    sweep_options: Mapping[str, Any] | None = None,
+) -> JobOutcome:
+    """Check, build and run ``job``. ``snapshot`` receives the partial result of a running
+    simulation every ``limits.snapshot_s`` seconds; ``out`` is where an FMU or a sweep's
+    files go (required for those kinds); ``sweep_options`` are passed to
+    :func:`ropearm.sweep.run_sweep` (scheduler, workers, resume, cancel, ...)."""
+    limits = limits or JobLimits()
+    check(job, limits)
+    if isinstance(job, SweepJob):
+        return _run_sweep(job, out, progress, limits, sweep_options or {})
+    model = build_model(job, progress)
+    return execute(job, model, progress=progress, snapshot=snapshot, limits=limits, out=out)
+
+
+def execute(
+    job: Job,
+    model,
+    *,
+    progress: ProgressFn | None = None,
+    snapshot: Callable[[Any], None] | None = None,
+    limits: JobLimits | None = None,
+    out: str | Path | None = None,
+) -> JobOutcome:
+    """Run ``job`` on ``model`` (compiled with :func:`model_options` of the job, possibly
+    with other numbers of the same topology)."""
+    limits = limits or JobLimits()
+    if isinstance(job, SimulationJob):
+        return _simulate(job, model, progress, snapshot, limits)
+    if isinstance(job, ModalJob):
+        return _modal(job, model)
+    if isinstance(job, StabilityJob):
+        return _stability(job, model, limits)
+    if isinstance(job, FmuJob):
+        return _fmu(job, model, out, progress)
+    raise TypeError(f"job: cannot execute a {type(job).__name__} on a model")
+
+
+def _simulate(job: SimulationJob, model, progress, snapshot, limits: JobLimits) -> JobOutcome:
+    from ..sim.simulate import simulate
+    from ..sim.state import initial_state
+
+    x0 = initial_state(model, initial_state_fields(job))
+    inputs = drive_inputs(job, model.description)
+    dt = resolve_step(job, model)
+    check_run_size(job, dt, model.nx, model.y_layout.size, limits)
+    sim_progress = None
+    if progress is not None:
+
+        def sim_progress(fraction: float, t: float) -> None:
+            progress("simulate", fraction, t)
+
+    res = simulate(
+        model,
+        x0,
+        t_end=job.t_end,
+        dt=dt,
+        inputs=inputs,
+        decimation=job.decimation,
+        method=job.method,
+        energy_limit_factor=job.energy_limit_factor,
+        progress=sim_progress,
+        snapshot=snapshot,
+        snapshot_every_s=limits.snapshot_s,
+    )
+    return JobOutcome("simulation", res, res.summary(), not res.diverged, res.message)
+
+
+def _modal(job: ModalJob, model) -> JobOutcome:
+    from ..modal import modal_analysis
+
+    res = modal_analysis(
+        model, kc_scale=job.kc_scale, kd_scale=job.kd_scale, exact=job.exact, variant=job.variant
+    )
+    return JobOutcome("modal", res, res.summary())
+
+
+def _stability(job: StabilityJob, model, limits: JobLimits) -> JobOutcome:
+    from ..stability import NoStepBound, stability_analysis
+
+    try:
+        res = stability_analysis(
+            model,
+            job.method,
+            measure=job.measure,
+            variant=job.variant,
+            t_end=job.t_end,
+            rel_tol=job.rel_tol,
+            max_steps=limits.max_steps,
+        )
+    except NoStepBound as exc:
+        predicted = stability_analysis(model, job.method, variant=job.variant)
+        return JobOutcome("stability", predicted, predicted.summary(), False, str(exc))
+    return JobOutcome("stability", res, res.summary())
+
+
+def _fmu(job: FmuJob, model, out, progress) -> JobOutcome:
+    from ..fmu.build import build_fmu, fmu_summary
+
+    if out is None:
+        raise ValueError("out: an FMU job needs the path of the FMU to write")
+    fmu_progress = None
+    if progress is not None:
+
+        def fmu_progress(stage: str, fraction: float) -> None:
+            progress(f"fmu: {stage}", fraction, None)
+
+    path = build_fmu(
+        model,
+        out,
+        fmi=job.fmi,
+        method=job.method,
+        internal_step=job.internal_step,
+        progress=fmu_progress,
+    )
+    return JobOutcome("fmu", Path(path), fmu_summary(path))
+
+
+def _run_sweep(job: SweepJob, out, progress, limits: JobLimits, options) -> JobOutcome:
+    from ..sweep import load_spec, run_sweep
+
+    if out is None:
+        raise ValueError("out: a sweep job needs the directory of its results")
+    spec = load_spec(
+        job.model_dump(exclude_none=True),
+        task_limit=limits.max_sweep_tasks,
+        max_steps=limits.max_steps,
+    )
+    task_progress = None
+    if progress is not None:
+
+        def task_progress(done: int, total: int) -> None:
+            progress("tasks", done / max(total, 1), float(done))
+
+    res = run_sweep(spec, out, progress=task_progress, **options)
+    summary = {
+        "counts": res.counts,
+        "executed": res.executed,
+        "resumed": res.resumed,
+        "wall_s": res.wall_s,
+        "executor": res.executor,
+    }
+    return JobOutcome("sweep", res, summary, res.complete, "" if res.complete else "incomplete")

@@ -1,0 +1,170 @@
+"""Job specifications: what a simulation, an analysis, an FMU build or a sweep needs.
+
+One definition for every front end: the CLI builds these from its options, the HTTP service
+takes them as request bodies (and documents them in its OpenAPI document), the sweeps use
+them as their base job. SI units; frames and layouts in docs/conventions.md. Validation that
+needs the model description (initial state, inputs, step limits) is in
+:mod:`ropearm.jobs.pipeline`; every error names the field.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, StrictBool, field_validator
+
+Variant = Literal["elastic", "rigid-connecting", "rigid"]
+Formulation = Literal["reduced", "expansion"]
+ExplicitMethod = Literal["euler", "rk2", "rk3", "rk4"]
+SimulationMethod = Literal["euler", "rk2", "rk3", "rk4", "implicit-midpoint"]
+KINDS = ("simulation", "modal", "stability", "fmu", "sweep")
+
+
+class ModelChoice(BaseModel):
+    """The model of a job: a preset by name, or a full model description (not both; neither
+    means the ``paper`` preset)."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    preset: str | None = Field(
+        None, description="preset name (paper, small); or give model", examples=["paper"]
+    )
+    model: dict[str, Any] | None = Field(
+        None, description="a full model description (JSON of `ropearm preset show NAME --json`)"
+    )
+
+
+class SimulationJob(ModelChoice):
+    """A fixed-step simulation."""
+
+    variant: Variant = "elastic"
+    formulation: Formulation | None = Field(
+        None, description="of the rigid variants: exact reduction (default) or multipliers"
+    )
+    method: SimulationMethod = "rk4"
+    dt: float | Literal["auto"] = Field(
+        3e-4,
+        description="step (s), or 'auto': 0.9 x the RK4 stability bound of the variant "
+        "(ropearm.stability.auto_step)",
+    )
+    t_end: float = Field(1.0, gt=0.0, description="simulated time (s)", examples=[1.0])
+    initial_state: dict[str, Any] | None = Field(
+        None, description="initial state fields (default: Numerical Example 1)"
+    )
+    inputs: dict[str, Any] | None = Field(
+        None,
+        description="drive laws and wrenches (default: none; the rigid variant holds every "
+        "motor tension at the rope's pretension)",
+    )
+    decimation: int = Field(10, ge=1, le=10**6, description="keep every N-th step")
+    energy_limit_factor: float = Field(
+        1e3, gt=1.0, description="stop when the total energy exceeds this factor x its start"
+    )
+
+    @field_validator("dt")
+    @classmethod
+    def _dt(cls, v: Any) -> Any:
+        if v != "auto" and not (isinstance(v, float | int) and v == v and 0 < v < float("inf")):
+            raise ValueError("must be in (0, inf) s or 'auto'")
+        return v
+
+
+class ModalJob(ModelChoice):
+    """Natural frequencies and mode shapes (paper Sec. 3)."""
+
+    variant: Literal["elastic", "rigid-connecting"] = "elastic"
+    kc_scale: float = Field(1.0, ge=0.0, le=1e6, description="factor on K_cv")
+    kd_scale: float = Field(1.0, ge=0.0, le=1e6, description="factor on K_dv")
+    exact: StrictBool = Field(
+        False, description="exact linearization of the dynamics instead of the paper's K_v"
+    )
+
+
+class StabilityJob(ModelChoice):
+    """The explicit Runge-Kutta step bound (paper Sec. 4), predicted and optionally
+    measured by bisection on simulations of Numerical Example 1."""
+
+    variant: Literal["elastic", "rigid-connecting"] = "elastic"
+    method: ExplicitMethod = "rk4"
+    measure: StrictBool = Field(False, description="also bisect the step on simulations")
+    t_end: float = Field(1.0, gt=0.0, le=1e4, description="horizon of each bisection run (s)")
+    rel_tol: float = Field(1e-3, ge=1e-9, le=0.5, description="bisection's relative tolerance")
+
+
+class FmuJob(ModelChoice):
+    """An FMI 2.0 / 3.0 co-simulation FMU."""
+
+    variant: Variant = "elastic"
+    formulation: Formulation | None = None
+    fmi: Literal[2, 3] = 2
+    method: Literal["rk4", "implicit"] = "rk4"
+    internal_step: float | None = Field(
+        None,
+        gt=0.0,
+        le=1.0,
+        description="internal step (s); default: ropearm.stability.auto_step on a 1 ms grid",
+    )
+    friction: StrictBool = Field(
+        True, description="capstan friction tunable in the FMU (False: left out, faster)"
+    )
+
+
+class SweepJob(BaseModel):
+    """A sweep: a base job, the parameters to vary and the figures to collect (docs/sweeps.md;
+    validated in full by :func:`ropearm.sweep.load_spec`)."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    format: Literal["ropearm.sweep/1"] = "ropearm.sweep/1"
+    name: str = Field("sweep", description="1-100 characters of A-Z a-z 0-9 _ . + -")
+    description: str = ""
+    job: dict[str, Any] = Field(
+        description="the base job: kind (simulation, modal, stability) and its fields, as "
+        "for POST /v1/simulations, /v1/modal or /v1/stability",
+        examples=[{"kind": "modal", "preset": "small"}],
+    )
+    parameters: list[dict[str, Any]] = Field(
+        description="each: path (a job field such as kc_scale, or a model-description path "
+        "such as driving_ropes[*].youngs_modulus_pa, or a list of them), optional name, "
+        "apply (set or scale) and values, linspace [a, b, n] or geomspace [a, b, n] "
+        "(uniform / loguniform [a, b] in random mode)",
+        examples=[[{"path": "kc_scale", "values": [1, 10]}]],
+    )
+    figures: list[str] | None = Field(
+        None, description="figures to collect (default: the job kind's usual figures)"
+    )
+    mode: Literal["grid", "zip", "random"] = "grid"
+    samples: int | None = Field(None, ge=1, description="random mode: number of tasks")
+    seed: int | None = Field(None, ge=0, description="random mode: seed")
+    retries: int = Field(2, ge=0, le=10, description="attempts after a task's first failure")
+    batch_size: int | None = Field(None, ge=1, le=10_000, description="tasks per Dask task")
+    plot: Literal["generic", "fmax-vs-stiffness", "step-bound-vs-modulus"] = "generic"
+
+
+JOB_TYPES: dict[str, type[BaseModel]] = {
+    "simulation": SimulationJob,
+    "modal": ModalJob,
+    "stability": StabilityJob,
+    "fmu": FmuJob,
+    "sweep": SweepJob,
+}
+Job = SimulationJob | ModalJob | StabilityJob | FmuJob | SweepJob
+
+
+@dataclass(frozen=True)
+class JobLimits:
+    """What one job may use; checked before a job is accepted (and again when it runs)."""
+
+    max_steps: int = 10**7  # steps of one simulation
+    max_output_bytes: int = 2 * 10**8  # samples x (states + outputs) x 8 bytes
+    max_sweep_tasks: int = 100_000
+    snapshot_s: float = 2.0  # how often a running simulation reports its samples so far (s)
+
+
+def kind_of(job: BaseModel) -> str:
+    """The kind name of a job spec."""
+    for kind, cls in JOB_TYPES.items():
+        if type(job) is cls:
+            return kind
+    raise TypeError(f"job: not a ropearm job spec ({type(job).__name__})")

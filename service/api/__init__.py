@@ -1,0 +1,1 @@
+"""The HTTP API's routers, one file per resource (``routes/``), and what they share."""

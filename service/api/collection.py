@@ -1,0 +1,94 @@
+"""The routes every job collection has (``/v1/simulations``, ``/v1/sweeps``): submit, list,
+poll, cancel. Each resource file makes its router with :func:`job_routes` and adds its own
+result route.
+
+(No ``from __future__ import annotations`` here: FastAPI reads the route functions'
+annotations, which name the collection's own spec and view classes.)
+"""
+
+import json
+
+from fastapi import APIRouter, Header, Query, Request
+from fastapi.responses import JSONResponse, Response
+from pydantic import BaseModel
+
+from ..errors import codes
+from ..strict_json import StrictJSONRoute
+from ..views import VIEWS, Status
+from .context import base_url, cancel, context, get_job, listing, submit, submitted_answer
+
+JOB_ID_PARAMETER = {
+    "name": "job_id",
+    "in": "path",
+    "required": True,
+    "description": "the job's UUID",
+    "schema": {"type": "string"},
+}
+
+
+def job_routes(
+    kind: str,
+    prefix: str,
+    spec_type: type[BaseModel],
+    view_model: type[BaseModel],
+    list_model: type[BaseModel],
+    *,
+    submit_doc: str = "",
+    cancel_doc: str = "",
+) -> APIRouter:
+    """A router with ``POST prefix``, ``GET prefix``, ``GET prefix/{job_id}`` (the polled
+    route, answered as ready JSON bytes) and ``DELETE prefix/{job_id}`` for jobs of
+    ``kind``."""
+    router = APIRouter(prefix=prefix, tags=[prefix.rsplit("/", 1)[-1]], route_class=StrictJSONRoute)
+    view = VIEWS[kind]
+    existing = {"description": f"the existing {kind} of this Idempotency-Key"}
+
+    @router.post(
+        "",
+        status_code=202,
+        response_model=view_model,
+        responses={200: {**existing, "model": view_model}, **codes(409, 429)},
+        description=submit_doc,
+        name=f"submit_{kind}",
+    )
+    def submit_job(
+        spec: spec_type,
+        request: Request,
+        idempotency_key: str | None = Header(None, max_length=200),
+    ) -> JSONResponse:
+        answer = submit(context(request), spec, idempotency_key)
+        return answer if isinstance(answer, JSONResponse) else submitted_answer(*answer, request)
+
+    @router.get("", response_model=list_model, responses=codes(), name=f"list_{kind}s")
+    def list_jobs(
+        request: Request,
+        status: Status | None = None,
+        offset: int = Query(0, ge=0, le=10**9),
+        limit: int = Query(50, ge=1, le=500),
+    ):
+        return listing(context(request), kind, status, offset, limit, request)
+
+    @router.get(
+        "/{job_id}",
+        response_model=view_model,
+        responses=codes(404),
+        openapi_extra={"parameters": [JOB_ID_PARAMETER]},
+        name=f"get_{kind}",
+    )
+    async def get_one(request: Request):
+        # the polled route: async (one indexed SQLite read, no thread hop) and answered with
+        # ready JSON bytes, skipping the response model's validation and encoding
+        job = get_job(context(request), request.path_params["job_id"], kind)
+        return Response(json.dumps(view(job, base_url(request))), media_type="application/json")
+
+    @router.delete(
+        "/{job_id}",
+        response_model=view_model,
+        responses=codes(404, 409),
+        description=cancel_doc,
+        name=f"cancel_{kind}",
+    )
+    def cancel_job(job_id: str, request: Request) -> dict:
+        return cancel(context(request), kind, job_id, request)
+
+    return router

@@ -1,0 +1,22 @@
+"""``/healthz``: liveness and the executor's figures (open without a token)."""
+
+from __future__ import annotations
+
+from fastapi import APIRouter, Request
+
+import ropearm
+
+from ..context import context
+
+router = APIRouter(tags=["service"])
+
+
+@router.get("/healthz")
+def healthz(request: Request) -> dict:
+    ctx = context(request)
+    return {
+        "status": "ok",
+        "version": ropearm.__version__,
+        "running": ctx.executor.running,
+        "queued": ctx.store.count("queued"),
+    }

@@ -1,0 +1,88 @@
+"""``/v1/simulations``: submit, list, poll, cancel, and download results."""
+
+from __future__ import annotations
+
+import io
+import json
+import tempfile
+from pathlib import Path
+from typing import Literal
+
+import numpy as np
+from fastapi import HTTPException, Query, Request
+from fastapi.responses import FileResponse, Response
+
+import ropearm
+from ropearm.jobs import SimulationJob
+from ropearm.sim.result import json_safe
+
+from ...errors import codes
+from ...views import JobList, JobView
+from ..collection import job_routes
+from ..context import context, get_job, negotiated
+
+router = job_routes(
+    "simulation",
+    "/v1/simulations",
+    SimulationJob,
+    JobView,
+    JobList,
+    submit_doc="A simulation: checked in full before it is queued (422 naming the field).",
+    cancel_doc="Cancels a queued or running simulation (its job process is killed).",
+)
+
+
+@router.get(
+    "/{job_id}/result",
+    responses={
+        200: {
+            "description": "the result as JSON, CSV or NPZ",
+            "content": {"application/json": {}, "text/csv": {}, "application/octet-stream": {}},
+        },
+        **codes(404, 409),
+    },
+)
+def result(
+    job_id: str,
+    request: Request,
+    format: Literal["json", "csv", "npz"] | None = None,
+    decimation: int = Query(1, ge=1, le=10**6),
+):
+    ctx = context(request)
+    job = get_job(ctx, job_id, "simulation")
+    path = ctx.store.result_path(job_id)
+    if job["status"] not in ("succeeded", "failed") or not path.is_file():
+        raise HTTPException(409, f"job is {job['status']}; no result")
+    if format is None:
+        format = negotiated(request, {"text/csv": "csv", "application/octet-stream": "npz"})
+    if format == "npz" and decimation == 1:
+        return FileResponse(path, media_type="application/octet-stream", filename=f"{job_id}.npz")
+    res = ropearm.SimulationResult.load(path)
+    sel = slice(None, None, decimation)
+    if format == "npz":
+        buf = io.BytesIO()
+        np.savez_compressed(
+            buf,
+            times=res.times[sel],
+            states=res.states[sel],
+            outputs=res.outputs[sel],
+            metadata=np.array(json.dumps(res.metadata)),
+        )
+        return Response(buf.getvalue(), media_type="application/octet-stream")
+    if format == "csv":
+        with tempfile.TemporaryDirectory() as tmp:
+            sub = ropearm.SimulationResult(
+                res.times[sel], res.states[sel], res.outputs[sel], res.metadata
+            )
+            text = sub.to_csv(Path(tmp) / "r.csv").read_text()
+        return Response(text, media_type="text/csv")
+    names = [n for n, _ in res.layouts()[1].blocks]
+    return json_safe(
+        {
+            "times_s": res.times[sel].tolist(),
+            "states": {n: res.state(n)[sel].tolist() for n, _ in res.layouts()[0].blocks},
+            "outputs": {n: np.asarray(res.output(n))[sel].tolist() for n in names},
+            "summary": res.summary(),
+            "metadata": res.metadata,
+        }
+    )

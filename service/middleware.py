@@ -1,0 +1,98 @@
+"""Pure ASGI middleware (Starlette's ``BaseHTTPMiddleware`` costs a task per request, which
+showed in the status latency under load): the request body limit and the bearer token."""
+
+from __future__ import annotations
+
+import hmac
+
+from fastapi import HTTPException
+from fastapi.responses import JSONResponse
+
+from .errors import field_error
+
+
+class BodyLimit:
+    """413 for a declared body over ``max_bytes``, and for a streamed one as soon as it
+    exceeds it."""
+
+    def __init__(self, app, max_bytes: int) -> None:
+        self.app, self.max_bytes = app, max_bytes
+
+    async def __call__(self, scope, receive, send):
+        if scope["type"] != "http":
+            return await self.app(scope, receive, send)
+        for name, value in scope["headers"]:
+            if name == b"content-length":
+                if not value.isdigit() or int(value) > self.max_bytes:
+                    return await self._reject(scope, receive, send)
+                break
+        seen = 0
+
+        async def limited_receive():
+            nonlocal seen
+            message = await receive()
+            seen += len(message.get("body", b""))
+            if seen > self.max_bytes:
+                raise HTTPException(413, f"request body over {self.max_bytes} bytes")
+            return message
+
+        return await self.app(scope, limited_receive, send)
+
+    async def _reject(self, scope, receive, send):
+        response = field_error(413, "body", f"request body over {self.max_bytes} bytes")
+        await response(scope, receive, send)
+
+
+class BearerAuth:
+    """Every path but ``open_paths`` needs ``Authorization: Bearer <token>`` (the scheme
+    name in any case, RFC 7235; the token compared in constant time); 401 with
+    ``WWW-Authenticate`` otherwise."""
+
+    def __init__(self, app, token: str, open_paths: tuple[str, ...]) -> None:
+        self.app, self.open_paths = app, open_paths
+        self.expected = token.encode()
+
+    def authorized(self, header: bytes) -> bool:
+        scheme, _, given = header.strip().partition(b" ")
+        return scheme.lower() == b"bearer" and hmac.compare_digest(given.strip(), self.expected)
+
+    async def __call__(self, scope, receive, send):
+        if scope["type"] == "http" and scope["path"] not in self.open_paths:
+            given = next((v for k, v in scope["headers"] if k == b"authorization"), b"")
+            if not self.authorized(given):
+                response = JSONResponse(
+                    status_code=401,
+                    content={"detail": "missing or wrong bearer token"},
+                    headers={"WWW-Authenticate": "Bearer"},
+                )
+                return await response(scope, receive, send)
+        return await self.app(scope, receive, send)
+
+
+LOOPBACK_NAMES = ("127.0.0.1", "localhost", "::1")
+
+
+def host_name(header: bytes) -> str:
+    """The host name of a ``Host`` header (port and IPv6 brackets removed), lower case."""
+    text = header.decode("latin-1").strip().lower()
+    if text.startswith("["):
+        return text[1 : text.find("]")] if "]" in text else text
+    return text.rsplit(":", 1)[0] if text.count(":") == 1 else text
+
+
+class HostCheck:
+    """400 for a request whose ``Host`` is not one of this server's names (loopback names
+    and ``allowed``; ``*`` allows any): a page of another site that rebinds its DNS name to
+    this machine cannot use the API, and no forged Host reaches a ``Location`` or a URL."""
+
+    def __init__(self, app, allowed: tuple[str, ...] = ()) -> None:
+        self.app = app
+        self.allowed = {*LOOPBACK_NAMES, *(a.lower().strip("[]") for a in allowed)}
+
+    async def __call__(self, scope, receive, send):
+        if scope["type"] in ("http", "websocket"):
+            host = next((v for k, v in scope["headers"] if k == b"host"), b"")
+            if "*" not in self.allowed and host_name(host) not in self.allowed:
+                response = field_error(400, "Host", "this server does not serve that host name")
+                return await response(scope, receive, send)
+        return await self.app(scope, receive, send)

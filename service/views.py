@@ -1,0 +1,113 @@
+"""What the API reports of a job: status views (pydantic, for the OpenAPI document) and the
+functions that build them from store rows."""
+
+from __future__ import annotations
+
+import time
+from typing import Any, Literal
+
+from pydantic import BaseModel, Field
+
+Status = Literal["queued", "running", "succeeded", "failed", "cancelled"]
+#: collection URL of each job kind that has one
+COLLECTIONS = {"simulation": "simulations", "sweep": "sweeps"}
+
+
+class JobView(BaseModel):
+    """A job's status as the API reports it. Times are Unix seconds (UTC)."""
+
+    id: str = Field(description="random UUID of the job")
+    kind: Literal["simulation"] = "simulation"
+    status: Status
+    progress: float = Field(ge=0.0, le=1.0, description="fraction of the simulated time done")
+    sim_time_s: float | None = Field(None, description="simulated time reached (s)")
+    t_end_s: float | None = Field(None, description="simulated time requested (s)")
+    eta_s: float | None = Field(None, description="estimated wall time left (s), when running")
+    error: str | None = Field(None, description="why the job failed or was cancelled")
+    created: float = Field(description="submission time (s since the epoch)")
+    started: float | None = Field(None, description="start time (s since the epoch)")
+    finished: float | None = Field(None, description="end time (s since the epoch)")
+    summary: dict[str, Any] | None = Field(
+        None, description="conservation figures and tension range of a finished run"
+    )
+    url: str = Field(description="this job's status URL")
+
+
+class JobList(BaseModel):
+    total: int = Field(ge=0, description="jobs matching the filter")
+    offset: int = Field(ge=0)
+    limit: int = Field(ge=1)
+    items: list[JobView]
+
+
+class SweepView(BaseModel):
+    """A sweep job's status. Times are Unix seconds (UTC)."""
+
+    id: str = Field(description="random UUID of the sweep")
+    kind: Literal["sweep"] = "sweep"
+    status: Status
+    progress: float = Field(ge=0.0, le=1.0, description="fraction of the tasks done")
+    tasks_done: int = Field(ge=0, description="tasks with a row in the table")
+    tasks_total: int = Field(ge=0, description="tasks of the sweep")
+    eta_s: float | None = Field(None, description="estimated wall time left (s), when running")
+    error: str | None = Field(None, description="why the sweep failed or was cancelled")
+    created: float
+    started: float | None = None
+    finished: float | None = None
+    summary: dict[str, Any] | None = Field(
+        None, description="rows by status, tasks run, wall time, executor"
+    )
+    url: str = Field(description="this sweep's status URL")
+
+
+class SweepList(BaseModel):
+    total: int = Field(ge=0)
+    offset: int = Field(ge=0)
+    limit: int = Field(ge=1)
+    items: list[SweepView]
+
+
+def job_url(base_url: str, job: dict) -> str:
+    return f"{base_url.rstrip('/')}/v1/{COLLECTIONS.get(job['kind'], 'jobs')}/{job['id']}"
+
+
+def _eta(job: dict, progress: float) -> float | None:
+    if job["status"] == "running" and job["started"] and progress > 0:
+        elapsed = time.time() - job["started"]
+        return elapsed / progress - elapsed
+    return None
+
+
+def _common(job: dict, base_url: str) -> dict:
+    """The keys every job view has."""
+    progress = float(job["progress"])
+    return {
+        "id": job["id"],
+        "kind": job["kind"],
+        "status": job["status"],
+        "progress": progress,
+        "eta_s": _eta(job, progress),
+        "error": job["error"],
+        "created": job["created"],
+        "started": job["started"],
+        "finished": job["finished"],
+        "summary": job["summary"],  # stored JSON-safe
+        "url": job_url(base_url, job),
+    }
+
+
+def simulation_view(job: dict, base_url: str) -> dict:
+    """The :class:`JobView` of a store row."""
+    return {**_common(job, base_url), "sim_time_s": job["sim_time"], "t_end_s": job["t_end"]}
+
+
+def sweep_view(job: dict, base_url: str) -> dict:
+    """The :class:`SweepView` of a store row (``sim_time``: tasks done, ``t_end``: tasks)."""
+    return {
+        **_common(job, base_url),
+        "tasks_done": int(job["sim_time"]),
+        "tasks_total": int(job["t_end"]),
+    }
+
+
+VIEWS = {"simulation": simulation_view, "sweep": sweep_view}
