@@ -30,9 +30,22 @@ def executor_limits(settings: Settings) -> dict:
     return {
         "job": asdict(settings.job_limits()),
         "max_wall_s": settings.max_wall_s,
+        "max_job_memory_bytes": settings.max_job_memory_bytes,
+        "max_age_s": settings.max_age_s,
         "sweep_workers": settings.sweep_workers,
         "dask_scheduler": settings.dask_scheduler,
     }
+
+
+def clean_leftovers(store: JobStore) -> None:
+    """At start: partial results and unfinished writes of the jobs that are gone, and the
+    build folders of compilers that were killed midway (model libraries, FMUs)."""
+    from ropearm.codegen.cache import cache_dir
+    from ropearm.codegen.scratch import clean_abandoned
+
+    store.clean_leftovers()
+    clean_abandoned(cache_dir())
+    clean_abandoned(cache_dir() / "fmu")
 
 
 def create_app(settings: Settings | None = None) -> FastAPI:
@@ -44,6 +57,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     @asynccontextmanager
     async def lifespan(app: FastAPI):
         store.recover()
+        clean_leftovers(store)
         executor.start()
         # the imports and app objects never become garbage: keep them out of the collector's
         # full passes, which otherwise show as latency spikes under load

@@ -50,6 +50,12 @@ def install_handlers(app: FastAPI) -> None:
     async def model_error(request: Request, exc: ModelError):
         return field_error(422, exc.field or "body", exc.reason)
 
+    from .middleware import BodyTooLarge
+
+    @app.exception_handler(BodyTooLarge)
+    async def body_too_large(request: Request, exc: BodyTooLarge):
+        return field_error(413, "body", str(exc))
+
     @app.exception_handler(Exception)
     async def server_error(request: Request, exc: Exception):
         error_id = uuid.uuid4().hex[:12]

@@ -9,6 +9,7 @@ slot; the store then records why the job ended.
 from __future__ import annotations
 
 import contextlib
+import math
 import multiprocessing as mp
 import os
 import signal
@@ -19,6 +20,7 @@ from . import worker
 from .store import JobStore
 
 JOB_NICENESS = 10  # job processes yield the CPU to the API process
+PURGE_EVERY_S = 60.0  # how often finished jobs past ROPEARM_MAX_AGE_S are deleted
 
 
 def _kill_group(proc) -> None:
@@ -31,6 +33,15 @@ def _kill_group(proc) -> None:
     except (ProcessLookupError, PermissionError):
         pass
     proc.kill()
+
+
+def _rss_bytes(pid: int) -> int:
+    """Resident memory of a process (bytes; 0 if it has gone or /proc is not there)."""
+    try:
+        with open(f"/proc/{pid}/statm") as fh:
+            return int(fh.read().split()[1]) * os.sysconf("SC_PAGE_SIZE")
+    except (OSError, ValueError, IndexError):
+        return 0
 
 
 class Executor:
@@ -92,12 +103,18 @@ class Executor:
         with self._lock:
             self._procs.pop(job_id, None)
         self.store.set_status(job_id, status, only_if=("running",), error=error)
+        self.store.partial_path(job_id).unlink(missing_ok=True)  # a killed job's samples so far
         self._wake.set()
 
     def _loop(self) -> None:
+        last_purge = -math.inf
         while not self._stop.is_set():
             self._reap()
             self._dispatch()
+            max_age = self.limits.get("max_age_s")
+            if max_age and time.monotonic() - last_purge > PURGE_EVERY_S:
+                last_purge = time.monotonic()
+                self.store.purge_older_than(max_age)
             self._wake.wait(0.05)
             self._wake.clear()
 
@@ -107,9 +124,7 @@ class Executor:
             items = list(self._procs.items())
         for job_id, (proc, started) in items:
             if not proc.is_alive():
-                self._end(
-                    job_id, proc, "failed", f"worker process exited with code {proc.exitcode}"
-                )
+                self._end(job_id, proc, "failed", self._exit_text(proc.exitcode))
             elif now - started > self.limits["max_wall_s"]:
                 self._end(
                     job_id,
@@ -117,6 +132,27 @@ class Executor:
                     "failed",
                     f"exceeded the wall-time limit of {self.limits['max_wall_s']} s",
                 )
+
+    def _exit_text(self, code: int | None) -> str:
+        """Why a job process that recorded nothing ended."""
+        text = f"worker process exited with code {code}"
+        memory = self.limits.get("max_job_memory_bytes")
+        if memory and code is not None and code < 0:  # killed by a signal
+            text += f" (signal {-code}; a job may use at most {memory} bytes of memory)"
+        return text
+
+    def figures(self) -> dict:
+        """The executor's figures for /healthz: slots, running jobs, their memory (resident
+        bytes, from /proc) and the limits."""
+        with self._lock:
+            pids = [proc.pid for proc, _ in self._procs.values()]
+        return {
+            "workers": self.workers,
+            "running": len(pids),
+            "running_rss_bytes": sum(_rss_bytes(pid) for pid in pids),
+            "max_job_memory_bytes": self.limits.get("max_job_memory_bytes"),
+            "max_wall_s": self.limits["max_wall_s"],
+        }
 
     def _dispatch(self) -> None:
         while self.running < self.workers and not self._stop.is_set():

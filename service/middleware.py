@@ -5,10 +5,17 @@ from __future__ import annotations
 
 import hmac
 
-from fastapi import HTTPException
 from fastapi.responses import JSONResponse
 
 from .errors import field_error
+
+
+class BodyTooLarge(Exception):
+    """A streamed request body went over the limit (answered like a declared one)."""
+
+    def __init__(self, max_bytes: int) -> None:
+        super().__init__(f"request body over {max_bytes} bytes")
+        self.max_bytes = max_bytes
 
 
 class BodyLimit:
@@ -33,7 +40,7 @@ class BodyLimit:
             message = await receive()
             seen += len(message.get("body", b""))
             if seen > self.max_bytes:
-                raise HTTPException(413, f"request body over {self.max_bytes} bytes")
+                raise BodyTooLarge(self.max_bytes)
             return message
 
         return await self.app(scope, limited_receive, send)

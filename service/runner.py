@@ -64,7 +64,7 @@ def run_job(job_id: str, kind: str, spec: dict, data_dir: str, limits: dict) -> 
         else:
             _analysis(store, job_id, job, job_limits)
     except Exception as exc:
-        record_failure(store, job_id, exc)
+        record_failure(store, job_id, exc, limits.get("max_job_memory_bytes"))
 
 
 def _simulation(store: JobStore, job_id: str, job, limits, progress) -> None:
@@ -105,8 +105,20 @@ def _sweep(store: JobStore, job_id: str, job, limits, progress, data_dir, option
     store.set_status(job_id, "succeeded", only_if=("running",), summary=outcome.summary)
 
 
-def record_failure(store: JobStore, job_id: str, exc: Exception) -> None:
-    """A running job failed: record why (a ModelError names the field; anything else its
-    type too)."""
-    error = str(exc) if isinstance(exc, ModelError) else f"{type(exc).__name__}: {exc}"
-    store.set_status(job_id, "failed", only_if=("running",), error=error)
+MEMORY_SIGNS = ("MemoryError", "out of memory", "virtual memory exhausted", "Cannot allocate")
+
+
+def failure_text(exc: Exception, memory_limit: int | None = None) -> str:
+    """Why a job failed: a ModelError names the field; an allocation that failed (in Python
+    or in the compiler) says the memory limit; anything else its type and message."""
+    if isinstance(exc, ModelError):
+        return str(exc)
+    text = f"{type(exc).__name__}: {exc}"
+    if memory_limit and (isinstance(exc, MemoryError) or any(s in text for s in MEMORY_SIGNS)):
+        return f"exceeded the memory limit of {memory_limit} bytes per job ({text[:300]})"
+    return text
+
+
+def record_failure(store: JobStore, job_id: str, exc: Exception, memory_limit=None) -> None:
+    """A running job failed: record why (:func:`failure_text`)."""
+    store.set_status(job_id, "failed", only_if=("running",), error=failure_text(exc, memory_limit))

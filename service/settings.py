@@ -38,13 +38,30 @@ class Settings(BaseSettings):
     max_output_bytes: int = Field(2 * 10**8, ge=1, le=10**13, description="per result")
     max_wall_s: float = Field(3600.0, ge=0.001, le=1e9, description="wall time per job")
     max_body_bytes: int = Field(2 * 10**6, ge=1, le=10**10, description="request bodies")
+    max_json_result_bytes: int = Field(
+        5 * 10**8, ge=1, le=10**13, description="a result as JSON (larger: NPZ or decimation)"
+    )
     snapshot_s: float = Field(2.0, ge=0.0, le=1e6, description="partial results every (s)")
     max_sweep_tasks: int = Field(10_000, ge=1, le=10**6, description="tasks per sweep")
+    max_links: int = Field(128, ge=1, le=10**6, description="links of a job's model")
+    max_ropes: int = Field(64, ge=0, le=10**6, description="driving ropes of a job's model")
+    max_rope_divisions: int = Field(
+        4096, ge=0, le=10**8, description="straight divisions of all driving ropes of a model"
+    )
+    max_job_memory_bytes: int = Field(
+        8 * 2**30,
+        ge=2**27,
+        le=2**50,
+        description="address space of a job process and its compiler (setrlimit RLIMIT_AS)",
+    )
     sweep_workers: int | None = Field(
         None, ge=1, le=512, description="local Dask worker processes of a sweep (CPU count)"
     )
     dask_scheduler: str | None = Field(
         None, description="run sweeps on this Dask scheduler (tcp://host:port) instead"
+    )
+    max_age_s: float | None = Field(
+        None, gt=0.0, le=1e12, description="delete finished jobs (and their files) this old"
     )
     allowed_hosts: str = Field(
         "",
@@ -62,6 +79,9 @@ class Settings(BaseSettings):
             max_output_bytes=self.max_output_bytes,
             max_sweep_tasks=self.max_sweep_tasks,
             snapshot_s=self.snapshot_s,
+            max_links=self.max_links,
+            max_ropes=self.max_ropes,
+            max_rope_divisions=self.max_rope_divisions,
         )
 
 

@@ -11,6 +11,7 @@ finished jobs and their results are untouched.
 from __future__ import annotations
 
 import json
+import shutil
 import sqlite3
 import threading
 import time
@@ -22,7 +23,7 @@ from ropearm.sim.result import json_safe
 
 STATUSES = ("queued", "running", "succeeded", "failed", "cancelled")
 #: kinds whose request waits for the job: they run before queued simulations and sweeps
-WAITED_KINDS = ("modal", "stability", "fmu")
+WAITED_KINDS = ("modal", "stability", "fmu", "step")
 SCHEMA = """
 CREATE TABLE IF NOT EXISTS jobs (
     id TEXT PRIMARY KEY,
@@ -116,6 +117,14 @@ class JobStore:
             row = db.execute(f"SELECT {cols} FROM jobs WHERE id = ?", (job_id,)).fetchone()
         return self._row(row) if row else None
 
+    def by_key(self, idempotency_key: str) -> dict | None:
+        """The job an idempotency key names (with its spec), if any."""
+        with self._connect() as db:
+            row = db.execute(
+                "SELECT * FROM jobs WHERE idempotency_key = ?", (idempotency_key,)
+            ).fetchone()
+        return self._row(row) if row else None
+
     def release_key(self, idempotency_key: str) -> None:
         """Forget an idempotency key (its job stays), so that the key names a new job."""
         with self._connect() as db:
@@ -125,12 +134,16 @@ class JobStore:
             )
 
     def list(
-        self, status: str | None, offset: int, limit: int, kind: str = "simulation"
+        self, status: str | None, offset: int, limit: int, kind: str | None = "simulation"
     ) -> tuple[list[dict], int]:
-        """Jobs of ``kind``, newest first, optionally of one status; and how many match."""
-        where, args = "WHERE kind = ?", [kind]
+        """Jobs of ``kind`` (None: every kind), newest first, optionally of one status; and
+        how many match."""
+        conds, args = [], []
+        if kind is not None:
+            conds, args = ["kind = ?"], [kind]
         if status:
-            where, args = where + " AND status = ?", [*args, status]
+            conds, args = [*conds, "status = ?"], [*args, status]
+        where = ("WHERE " + " AND ".join(conds)) if conds else ""
         with self._connect() as db:
             total = db.execute(f"SELECT COUNT(*) FROM jobs {where}", args).fetchone()[0]
             rows = db.execute(
@@ -214,6 +227,65 @@ class JobStore:
                 (time.time(),),
             )
             return cur.rowcount
+
+    def files_of(self, job_id: str) -> list[Path]:
+        """Every file or folder a job may leave (results, partial results, analyses, FMUs,
+        a sweep's folder)."""
+        return [
+            self.result_path(job_id),
+            self.partial_path(job_id),
+            self.output_path(job_id, ".json"),
+            self.output_path(job_id, ".fmu"),
+            self.data_dir / "sweeps" / job_id,
+        ]
+
+    def remove_files(self, job_id: str) -> None:
+        for path in self.files_of(job_id):
+            if path.is_dir():
+                shutil.rmtree(path, ignore_errors=True)
+            else:
+                path.unlink(missing_ok=True)
+
+    def delete(self, job_id: str) -> bool:
+        """Remove a finished job: its row and its files; False if it is not finished."""
+        with self._connect() as db:
+            cur = db.execute(
+                "DELETE FROM jobs WHERE id = ? AND status IN ('succeeded', 'failed', 'cancelled')",
+                (job_id,),
+            )
+        if cur.rowcount != 1:
+            return False
+        self.remove_files(job_id)
+        return True
+
+    def purge_older_than(self, max_age_s: float) -> int:
+        """Delete the finished jobs that ended more than ``max_age_s`` seconds ago."""
+        cutoff = time.time() - max_age_s
+        with self._connect() as db:
+            ids = [
+                r[0]
+                for r in db.execute(
+                    "SELECT id FROM jobs WHERE finished IS NOT NULL AND finished < ? AND "
+                    "status IN ('succeeded', 'failed', 'cancelled')",
+                    (cutoff,),
+                )
+            ]
+        return sum(self.delete(i) for i in ids)
+
+    def clean_leftovers(self) -> int:
+        """At start (no job running): the partial results of jobs that are not running and
+        the temporary files of writes that never finished; how many were removed."""
+        running = {r["id"] for r in self.list("running", 0, 10**6, kind=None)[0]}
+        removed = 0
+        for path in self.results.iterdir():
+            stem = path.name.split(".")[0]
+            leftover = path.name.endswith(".tmp") or (
+                path.name.endswith(".partial.npz") and stem not in running
+            )
+            if leftover:
+                path.unlink(missing_ok=True)
+                removed += 1
+        return removed
 
     def result_path(self, job_id: str) -> Path:
         return self.results / f"{job_id}.npz"

@@ -6,86 +6,18 @@ import io
 import json
 import os
 import signal
-import socket
 import subprocess
 import sys
 import time
-from contextlib import contextmanager
 
 import httpx
 import numpy as np
 import pytest
 from helpers_http_load import concurrent_gets
+from helpers_service import free_port, server, wait_for
 
 import ropearm
 from ropearm.sim.state import EXAMPLE1_STATE
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-@contextmanager
-def server(data_dir, token=None, workers=2, extra_env=None, viewer_port=None):
-    port = free_port()
-    viewer = ["--viewer-port", str(viewer_port)] if viewer_port else ["--no-viewer"]
-    env = dict(
-        os.environ,
-        ROPEARM_DATA_DIR=str(data_dir),
-        ROPEARM_WORKERS=str(workers),
-        **(extra_env or {}),
-    )
-    env.pop("ROPEARM_API_TOKEN", None)
-    if token:
-        env["ROPEARM_API_TOKEN"] = token
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "ropearm.service", "--port", str(port), *viewer],
-        env=env,
-        start_new_session=True,
-        stderr=subprocess.PIPE,
-    )
-    base = f"http://127.0.0.1:{port}"
-    deadline = time.monotonic() + 60
-    while True:
-        try:
-            if httpx.get(f"{base}/healthz", timeout=1.0).status_code == 200:
-                break
-        except httpx.TransportError:
-            pass
-        if proc.poll() is not None or time.monotonic() > deadline:
-            raise RuntimeError(f"server did not start: {proc.stderr.read().decode()[-2000:]}")
-        time.sleep(0.1)
-    headers = {"Authorization": f"Bearer {token}"} if token else {}
-    client = httpx.Client(base_url=base, headers=headers, timeout=30.0)
-    try:
-        yield client, proc
-    finally:
-        client.close()
-        if proc.poll() is None:
-            os.killpg(proc.pid, signal.SIGTERM)
-            try:
-                proc.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                os.killpg(proc.pid, signal.SIGKILL)
-
-
-def wait_for(
-    client,
-    job_id,
-    states=("succeeded", "failed", "cancelled"),
-    timeout=120.0,
-    collection="simulations",
-):
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        job = client.get(f"/v1/{collection}/{job_id}").json()
-        if job["status"] in states:
-            return job
-        time.sleep(0.05)
-    raise AssertionError(f"job {job_id} still {job['status']} after {timeout} s")
-
 
 EXAMPLE1 = {"preset": "small", "t_end": 0.05, "dt": 1e-4, "decimation": 5}
 

@@ -14,7 +14,6 @@ import fcntl
 import json
 import os
 import shutil
-import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -24,6 +23,7 @@ import casadi as ca
 from ..dynamics.topology import Topology
 from .cache import cache_dir, compiler, library_key
 from .compile import FLAGS, Job, Progress, compile_objects, key_flags, link_shared
+from .scratch import clean_abandoned, scratch_dir
 
 CSRC = Path(__file__).resolve().parent / "csrc"
 LOOP_FILES = ("ropearm_loop.c", "ropearm_loop.h")
@@ -128,7 +128,8 @@ def build_library(top: Topology, progress: Progress | None = None) -> BuiltLibra
         if (final / "meta.json").is_file():
             return BuiltLibrary(final, key, json.loads((final / "meta.json").read_text()))
         t0 = time.perf_counter()
-        tmp = Path(tempfile.mkdtemp(prefix=f".{key}.", dir=root))
+        clean_abandoned(root)
+        tmp = scratch_dir(root, key)
         try:
             progress("generate", 0.0)
             meta = generate_sources(top, tmp)

@@ -16,7 +16,6 @@ import json
 import os
 import re
 import shutil
-import tempfile
 import uuid
 import zipfile
 from pathlib import Path
@@ -26,6 +25,7 @@ from .. import __version__
 from ..codegen import contract
 from ..codegen.cache import cache_dir
 from ..codegen.compile import Job, Progress, compile_objects, link_shared
+from ..codegen.scratch import clean_abandoned, scratch_dir
 from ..compiled import Model
 from .sources import fmu_source_dir
 from .variables import Variable, variables
@@ -359,10 +359,11 @@ def build_fmu(
     cached = cache_dir() / "fmu" / f"{identifier}-fmi{fmi}-{key}.fmu"
     out = Path(out)
     if cached.is_file():
-        shutil.copyfile(cached, out)
-        return out
-    with tempfile.TemporaryDirectory() as tmp:
-        work = Path(tmp) / "fmu"
+        return publish_copy(cached, out)
+    clean_abandoned(cached.parent)
+    scratch = scratch_dir(cached.parent, identifier)
+    try:
+        work = scratch / "fmu"
         sources = work / "sources"
         sources.mkdir(parents=True)
         gen = model.built.directory
@@ -415,10 +416,20 @@ def build_fmu(
                 if f.is_file():
                     z.write(f, f.relative_to(work).as_posix())
         os.replace(tmp_zip, cached)
-    shutil.copyfile(cached, out)
+    finally:
+        shutil.rmtree(scratch, ignore_errors=True)
+    publish_copy(cached, out)
     if progress:
         progress("fmu", 1.0)
     return out
+
+
+def publish_copy(src: Path, out: Path) -> Path:
+    """Copy ``src`` to ``out`` atomically (a temporary file beside ``out``, then a rename):
+    a reader of ``out`` sees the old file or the new one, never a file being written."""
+    from ..fileio import atomic_write
+
+    return atomic_write(out, lambda tmp: shutil.copyfile(src, tmp))
 
 
 def compile_binary(

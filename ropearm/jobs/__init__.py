@@ -14,6 +14,7 @@ from .pipeline import (
     ProgressFn,
     build_model,
     check,
+    check_model_size,
     check_run_size,
     description_of,
     drive_inputs,
@@ -26,6 +27,7 @@ from .pipeline import (
     pydantic_error,
     resolve_step,
     run,
+    step_job,
     topology_of,
 )
 from .specs import (
@@ -38,6 +40,7 @@ from .specs import (
     ModelChoice,
     SimulationJob,
     StabilityJob,
+    StepJob,
     SweepJob,
     kind_of,
 )
@@ -55,9 +58,11 @@ __all__ = [
     "ProgressFn",
     "SimulationJob",
     "StabilityJob",
+    "StepJob",
     "SweepJob",
     "build_model",
     "check",
+    "check_model_size",
     "check_run_size",
     "description_of",
     "drive_inputs",
@@ -71,5 +76,6 @@ __all__ = [
     "pydantic_error",
     "resolve_step",
     "run",
+    "step_job",
     "topology_of",
 ]

@@ -35,6 +35,7 @@ from .specs import (
     ModalJob,
     SimulationJob,
     StabilityJob,
+    StepJob,
     SweepJob,
     kind_of,
 )
@@ -104,7 +105,7 @@ def description_of(job: Job) -> ModelDescription:
         raise ModelError("preset", "give either preset or model, not both")
     if job.model is None:
         try:
-            return preset(job.preset or DEFAULT_PRESET)
+            return preset(DEFAULT_PRESET if job.preset is None else job.preset)
         except ValueError as exc:
             raise ModelError("preset", str(exc).split(": ", 1)[-1]) from None
     try:
@@ -123,6 +124,13 @@ def model_options(job: Job) -> dict[str, Any]:
             "capstan": None,
             "jacobian": job.method == "implicit-midpoint",
         }
+    if isinstance(job, StepJob):
+        return {
+            "variant": job.variant,
+            "formulation": job.formulation,
+            "capstan": None,
+            "jacobian": False,
+        }
     if isinstance(job, FmuJob):
         return {
             "variant": job.variant,
@@ -139,13 +147,19 @@ def topology_of(job: Job, description: ModelDescription):
     from ..dynamics.topology import Topology
 
     opts = model_options(job)
+    if opts["formulation"] is not None and opts["variant"] == "elastic":
+        raise ModelError(
+            "formulation",
+            "is for the rigid variants (reduced or expansion); leave it out (null) for the "
+            f"elastic variant, got {opts['formulation']!r}",
+        )
     try:
         return Topology.of(description, **opts)
     except ModelError:
         raise
     except ValueError as exc:
         name = "method" if opts["jacobian"] else "formulation"
-        raise ModelError(name, str(exc)) from None
+        raise ModelError(name, str(exc).split(": ", 1)[-1]) from None
 
 
 def build_model(job: Job, progress: ProgressFn | None = None):
@@ -184,6 +198,17 @@ def initial_state_fields(job: SimulationJob) -> dict:
     from ..sim.state import EXAMPLE1_STATE
 
     return dict(job.initial_state) if job.initial_state is not None else dict(EXAMPLE1_STATE)
+
+
+def step_job(job: SimulationJob) -> StepJob:
+    """The job that resolves ``dt = "auto"`` of a simulation job."""
+    return StepJob(
+        preset=job.preset,
+        model=job.model,
+        variant=job.variant,
+        formulation=job.formulation,
+        method=job.method,
+    )
 
 
 def resolve_step(job: SimulationJob, model) -> float:
@@ -230,13 +255,17 @@ def check(job: Job, limits: JobLimits | None = None) -> CheckedJob:
     :class:`ModelError` naming the field."""
     limits = limits or JobLimits()
     if isinstance(job, SweepJob):
+        from ..dynamics.topology import Topology
         from ..sweep import load_spec
 
         spec = job.model_dump(exclude_none=True)
         loaded = load_spec(spec, task_limit=limits.max_sweep_tasks, max_steps=limits.max_steps)
+        # a sweep's parameters never change the topology: its base model's size is all
+        check_model_size(Topology.of(ModelDescription.from_dict(loaded.model)), limits)
         return CheckedJob(spec, float(loaded.n_tasks))
     desc = description_of(job)
     top = topology_of(job, desc)
+    check_model_size(top, limits)
     if isinstance(job, SimulationJob):
         _check_simulation(job, desc, top, limits)
     elif isinstance(job, ModalJob):
@@ -247,6 +276,23 @@ def check(job: Job, limits: JobLimits | None = None) -> CheckedJob:
     elif isinstance(job, FmuJob) and job.method == "implicit" and top.formulation == "expansion":
         raise ModelError("method", "implicit needs the reduced formulation of the rigid variants")
     return CheckedJob(job.model_dump(), job.t_end if isinstance(job, SimulationJob) else 0.0)
+
+
+def check_model_size(top, limits: JobLimits) -> None:
+    """The model's links, ropes and rope divisions against ``limits`` (ModelError naming
+    ``model``), before anything is generated."""
+    divisions = sum(len(bodies) - 1 for bodies in top.rope_bodies)
+    for what, value, limit in (
+        ("links", top.n_links, limits.max_links),
+        ("driving ropes", top.n_ropes, limits.max_ropes),
+        ("rope divisions", divisions, limits.max_rope_divisions),
+    ):
+        if limit is not None and value > limit:
+            raise ModelError(
+                "model",
+                f"has {value} {what}, over this server's limit of {limit} (the generated "
+                "code and its compile time grow with the model)",
+            )
 
 
 def _check_simulation(job: SimulationJob, desc, top, limits: JobLimits) -> None:
@@ -284,6 +330,8 @@ def label(job: Job) -> str:
         return f"{name}, {job.variant}, t_end {job.t_end:g} s"
     if isinstance(job, FmuJob):
         return f"{name}, {job.variant}, FMI {job.fmi}"
+    if isinstance(job, StepJob):
+        return f"{name}, automatic step of {job.variant} {job.method}"
     return f"{name}, {kind_of(job)} {job.variant}"
 
 
@@ -329,6 +377,11 @@ def execute(
         return _stability(job, model, limits)
     if isinstance(job, FmuJob):
         return _fmu(job, model, out, progress)
+    if isinstance(job, StepJob):
+        from ..stability import auto_step
+
+        dt = auto_step(model, job.method)
+        return JobOutcome("step", dt, {"dt_s": dt, "method": job.method, "variant": job.variant})
     raise TypeError(f"job: cannot execute a {type(job).__name__} on a model")
 
 

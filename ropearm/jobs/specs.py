@@ -18,17 +18,21 @@ Variant = Literal["elastic", "rigid-connecting", "rigid"]
 Formulation = Literal["reduced", "expansion"]
 ExplicitMethod = Literal["euler", "rk2", "rk3", "rk4"]
 SimulationMethod = Literal["euler", "rk2", "rk3", "rk4", "implicit-midpoint"]
-KINDS = ("simulation", "modal", "stability", "fmu", "sweep")
+KINDS = ("simulation", "modal", "stability", "fmu", "sweep", "step")
 
 
 class ModelChoice(BaseModel):
     """The model of a job: a preset by name, or a full model description (not both; neither
     means the ``paper`` preset)."""
 
-    model_config = ConfigDict(extra="forbid")
+    # strict: a number field takes numbers only (not true, not "1.5")
+    model_config = ConfigDict(extra="forbid", strict=True)
 
     preset: str | None = Field(
-        None, description="preset name (paper, small); or give model", examples=["paper"]
+        None,
+        min_length=1,
+        description="preset name (paper, small); or give model; neither: paper",
+        examples=["paper"],
     )
     model: dict[str, Any] | None = Field(
         None, description="a full model description (JSON of `ropearm preset show NAME --json`)"
@@ -110,11 +114,21 @@ class FmuJob(ModelChoice):
     )
 
 
+class StepJob(ModelChoice):
+    """The automatic step (``dt = "auto"``) of a simulation of this model, variant and
+    method: :func:`ropearm.stability.auto_step`. The service resolves ``auto`` with it
+    before it accepts a simulation, so that the step limit is checked at submission."""
+
+    variant: Variant = "elastic"
+    formulation: Formulation | None = None
+    method: SimulationMethod = "rk4"
+
+
 class SweepJob(BaseModel):
     """A sweep: a base job, the parameters to vary and the figures to collect (docs/sweeps.md;
     validated in full by :func:`ropearm.sweep.load_spec`)."""
 
-    model_config = ConfigDict(extra="forbid")
+    model_config = ConfigDict(extra="forbid", strict=True)
 
     format: Literal["ropearm.sweep/1"] = "ropearm.sweep/1"
     name: str = Field("sweep", description="1-100 characters of A-Z a-z 0-9 _ . + -")
@@ -148,18 +162,24 @@ JOB_TYPES: dict[str, type[BaseModel]] = {
     "stability": StabilityJob,
     "fmu": FmuJob,
     "sweep": SweepJob,
+    "step": StepJob,
 }
-Job = SimulationJob | ModalJob | StabilityJob | FmuJob | SweepJob
+Job = SimulationJob | ModalJob | StabilityJob | FmuJob | SweepJob | StepJob
 
 
 @dataclass(frozen=True)
 class JobLimits:
-    """What one job may use; checked before a job is accepted (and again when it runs)."""
+    """What one job may use; checked before a job is accepted (and again when it runs).
+    The model-size limits (None: none) are checked before any code is generated: the
+    generated code, its compile time and the compiler's memory grow with them."""
 
     max_steps: int = 10**7  # steps of one simulation
     max_output_bytes: int = 2 * 10**8  # samples x (states + outputs) x 8 bytes
     max_sweep_tasks: int = 100_000
     snapshot_s: float = 2.0  # how often a running simulation reports its samples so far (s)
+    max_links: int | None = None  # links of the chain
+    max_ropes: int | None = None  # driving ropes
+    max_rope_divisions: int | None = None  # straight divisions of all driving ropes
 
 
 def kind_of(job: BaseModel) -> str:

@@ -87,7 +87,7 @@ class SimulationResult:
             raise KeyError(f"output: unknown name {name!r}; known: {[n for n, _ in lay.blocks]}")
         k, shape = lay.offsets()[name]
         block = self.outputs[:, k : k + int(np.prod(shape))]
-        return block[:, 0] if shape == (1,) else block.reshape(-1, *shape)
+        return block[:, 0] if shape == (1,) else block.reshape(self.outputs.shape[0], *shape)
 
     def state(self, name: str) -> np.ndarray:
         """A state block series by name (``position``, ``quaternion``, ``joint_angles``, ...)."""
@@ -126,8 +126,9 @@ class SimulationResult:
             "method": settings.get("method"),
             "samples": int(self.times.size),
             **self.conservation(),
-            "min_tension_n": float(tension.min()) if tension.size else 0.0,
-            "max_tension_n": float(tension.max()) if tension.size else 0.0,
+            # a model without driving ropes has no tension (null)
+            "min_tension_n": float(tension.min()) if tension.size else None,
+            "max_tension_n": float(tension.max()) if tension.size else None,
             "slack": bool(tension.size and tension.min() <= 0.0),
             "diverged": self.diverged,
             "message": self.message,

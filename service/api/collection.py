@@ -7,15 +7,26 @@ annotations, which name the collection's own spec and view classes.)
 """
 
 import json
+from collections.abc import Callable
 
 from fastapi import APIRouter, Header, Query, Request
+from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import JSONResponse, Response
 from pydantic import BaseModel
 
 from ..errors import codes
 from ..strict_json import StrictJSONRoute
 from ..views import VIEWS, Status
-from .context import base_url, cancel, context, get_job, listing, submit, submitted_answer
+from .context import (
+    base_url,
+    cancel_or_delete,
+    context,
+    get_job,
+    listing,
+    resolve_auto_step,
+    submit,
+    submitted_answer,
+)
 
 JOB_ID_PARAMETER = {
     "name": "job_id",
@@ -35,10 +46,12 @@ def job_routes(
     *,
     submit_doc: str = "",
     cancel_doc: str = "",
+    precheck: Callable[[], None] | None = None,
 ) -> APIRouter:
     """A router with ``POST prefix``, ``GET prefix``, ``GET prefix/{job_id}`` (the polled
     route, answered as ready JSON bytes) and ``DELETE prefix/{job_id}`` for jobs of
-    ``kind``."""
+    ``kind``. ``precheck()`` runs first on every submission (it raises HTTPException when
+    this server cannot run such jobs)."""
     router = APIRouter(prefix=prefix, tags=[prefix.rsplit("/", 1)[-1]], route_class=StrictJSONRoute)
     view = VIEWS[kind]
     existing = {"description": f"the existing {kind} of this Idempotency-Key"}
@@ -51,12 +64,18 @@ def job_routes(
         description=submit_doc,
         name=f"submit_{kind}",
     )
-    def submit_job(
+    async def submit_job(
         spec: spec_type,
         request: Request,
         idempotency_key: str | None = Header(None, max_length=200),
     ) -> JSONResponse:
-        answer = submit(context(request), spec, idempotency_key)
+        if precheck is not None:
+            precheck()
+        ctx = context(request)
+        spec = await resolve_auto_step(ctx, spec, request)
+        if isinstance(spec, JSONResponse):
+            return spec
+        answer = await run_in_threadpool(submit, ctx, spec, idempotency_key)
         return answer if isinstance(answer, JSONResponse) else submitted_answer(*answer, request)
 
     @router.get("", response_model=list_model, responses=codes(), name=f"list_{kind}s")
@@ -89,6 +108,6 @@ def job_routes(
         name=f"cancel_{kind}",
     )
     def cancel_job(job_id: str, request: Request) -> dict:
-        return cancel(context(request), kind, job_id, request)
+        return cancel_or_delete(context(request), kind, job_id, request)
 
     return router

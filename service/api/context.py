@@ -4,14 +4,18 @@ job operations the resources share (submit, look up, list, cancel, wait)."""
 from __future__ import annotations
 
 import asyncio
+import json
 import uuid
 from dataclasses import dataclass
 
 from fastapi import HTTPException, Request
+from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import JSONResponse
 
 from ropearm import jobs
+from ropearm.model import ModelError
 
+from ..errors import field_error
 from ..executor import Executor
 from ..settings import Settings
 from ..store import JobStore
@@ -62,16 +66,34 @@ def queue_full() -> JSONResponse:
 
 def submit(ctx: ServiceContext, job: jobs.Job, key: str | None) -> tuple[dict, bool] | JSONResponse:
     """Check ``job`` with the job core (ModelError -> 422 naming the field) and queue it;
-    (row, new) or a 429 answer."""
+    (row, new) or a 429 answer. An Idempotency-Key that names a job answers that job
+    (whatever the queue), if it is the same job: another body under the same key is 422."""
     checked = jobs.check(job, ctx.limits)
+    kind = jobs.kind_of(job)
+    if key:
+        existing = ctx.store.by_key(key)
+        if existing is not None:
+            return same_job(existing, kind, checked.spec), False
     if ctx.store.count("queued") >= ctx.settings.max_queue:
         return queue_full()
-    kind = jobs.kind_of(job)
     row, new = ctx.store.create(kind, checked.spec, checked.size, key, label=jobs.label(job))
-    if row["kind"] != kind:
-        raise HTTPException(409, f"Idempotency-Key already names a {row['kind']} job")
+    if not new:  # the same key submitted concurrently
+        return same_job(ctx.store.by_key(key), kind, checked.spec), False
     ctx.executor.notify()
     return row, new
+
+
+def same_job(existing: dict, kind: str, spec: dict) -> dict:
+    """``existing`` (the job an Idempotency-Key names) if it is this job; 409 for another
+    kind, 422 naming the key for another body."""
+    if existing["kind"] != kind:
+        raise HTTPException(409, f"Idempotency-Key already names a {existing['kind']} job")
+    if existing["spec"] != spec:
+        raise ModelError(
+            "Idempotency-Key",
+            "already names a job with another body; use a new key for another job",
+        )
+    return existing
 
 
 def submitted_answer(row: dict, new: bool, request: Request) -> JSONResponse:
@@ -88,11 +110,15 @@ def listing(ctx: ServiceContext, kind: str, status, offset: int, limit: int, req
     return {"total": total, "offset": offset, "limit": limit, "items": items}
 
 
-def cancel(ctx: ServiceContext, kind: str, job_id: str, request: Request) -> dict:
-    """Cancel a queued or running job of ``kind`` (409 otherwise); its view after."""
+def cancel_or_delete(ctx: ServiceContext, kind: str, job_id: str, request: Request) -> dict:
+    """Cancel a queued or running job of ``kind``; delete a finished one (its row and its
+    files). The job's view after the cancel, or as it was before the deletion."""
     job = get_job(ctx, job_id, kind)
-    if job["status"] not in ("queued", "running"):
-        raise HTTPException(409, f"{kind} is {job['status']}, nothing to cancel")
+    if job["status"] in FINISHED:
+        view = VIEWS[kind](job, base_url(request))
+        if not ctx.store.delete(job_id):
+            raise HTTPException(409, f"{kind} changed while being deleted; try again")
+        return view
     ctx.executor.cancel(job_id)
     return VIEWS[kind](get_job(ctx, job_id, kind), base_url(request))
 
@@ -113,8 +139,81 @@ async def wait_finished(
         await asyncio.sleep(WAIT_POLL_S)
 
 
-def negotiated(request: Request, media: dict[str, str]) -> str:
-    """The result format named by the first of ``media`` (media type -> format) that the
-    ``Accept`` header mentions; JSON otherwise."""
-    accept = request.headers.get("accept", "")
-    return next((fmt for kind, fmt in media.items() if kind in accept), "json")
+def accepted(header: str) -> list[tuple[str, float]]:
+    """The media ranges of an ``Accept`` header with their q-values, best first (RFC 9110
+    12.5.1; a range with q = 0 is refused)."""
+    out = []
+    for i, part in enumerate(header.split(",")):
+        media, *params = (p.strip() for p in part.split(";"))
+        if not media:
+            continue
+        q = 1.0
+        for p in params:
+            name, _, value = p.partition("=")
+            if name.strip().lower() == "q":
+                try:
+                    q = float(value)
+                except ValueError:
+                    q = 0.0
+        out.append((media.lower(), q, -i))
+    out.sort(key=lambda m: (m[1], m[2]), reverse=True)
+    return [(m, q) for m, q, _ in out]
+
+
+def negotiated(request: Request, media: dict[str, str], default: str = "json") -> str:
+    """The format (``media``: media type -> format; the first is the default) that the
+    ``Accept`` header prefers; ``*/*``, ``type/*`` and no header take the default. 406
+    when it accepts none of them."""
+    header = request.headers.get("accept", "").strip()
+    if not header:
+        return default
+    for range_, q in accepted(header):
+        if q <= 0:
+            continue
+        if range_ == "*/*":
+            return default
+        for kind, fmt in media.items():
+            if range_ == kind or (range_.endswith("/*") and kind.startswith(range_[:-1])):
+                return fmt
+    raise HTTPException(406, f"cannot answer with {header!r}; offered: {list(media)}")
+
+
+async def run_waited(ctx: ServiceContext, job: jobs.Job, request: Request):
+    """Queue ``job`` (an analysis or a step job), wait for it, answer its summary dict, or a
+    response: 429, 422 naming a field the job's run found bad, 499 if the client left."""
+    answer = await run_in_threadpool(submit, ctx, job, None)
+    if isinstance(answer, JSONResponse):
+        return answer
+    row, _ = answer
+    done = await wait_finished(ctx, row["id"], request)
+    if done is None:  # the client has gone; nobody reads this
+        return JSONResponse(status_code=499, content={"detail": "client closed the request"})
+    if done["status"] == "succeeded":
+        body = json.loads(ctx.store.output_path(row["id"], ".json").read_text())
+        summary = body["summary"]
+        if not body["ok"]:
+            summary["message"] = body["message"]
+        return summary
+    error = done["error"] or done["status"]
+    name, _, reason = error.partition(": ")
+    if done["status"] == "failed" and reason and " " not in name and "Error" not in name:
+        return field_error(422, name, reason)  # a field the submission checks could not see
+    raise HTTPException(500, f"{row['kind']} job {row['id']} {done['status']}: {error}")
+
+
+async def resolve_auto_step(ctx: ServiceContext, job: jobs.Job, request: Request):
+    """A simulation job with ``dt = "auto"`` gets its step now (a step job in a job
+    process), so that the step limit is checked before the job is accepted; other jobs as
+    they are. A response instead when the step job did not give a step."""
+    if not isinstance(job, jobs.SimulationJob) or job.dt != "auto":
+        return job
+    await run_in_threadpool(jobs.check, job, ctx.limits)  # the rest first (422 naming it)
+    got = await run_waited(ctx, jobs.step_job(job), request)
+    if isinstance(got, JSONResponse):
+        return got
+    resolved = job.model_copy(update={"dt": float(got["dt_s"])})
+    try:
+        await run_in_threadpool(jobs.check, resolved, ctx.limits)
+    except ModelError as exc:
+        raise ModelError(exc.field, f"{exc.reason} (dt = 'auto' is {got['dt_s']:.4g} s)") from None
+    return resolved

@@ -14,6 +14,7 @@ from typing import Literal
 from fastapi import APIRouter, HTTPException, Query, Request
 from fastapi.responses import FileResponse, JSONResponse
 
+from ropearm import jobs
 from ropearm.jobs import FmuJob
 
 from ...errors import codes
@@ -61,7 +62,7 @@ async def fmu(
     fmi: Literal["2", "3"] = "2",
 ):
     ctx = context(request)
-    job = FmuJob(preset=preset_name, variant=variant, fmi=int(fmi))
+    job = jobs.parse("fmu", {"preset": preset_name, "variant": variant, "fmi": int(fmi)})
     done = await built_fmu(ctx, job, request)
     if isinstance(done, JSONResponse):
         return done

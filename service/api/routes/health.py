@@ -14,9 +14,11 @@ router = APIRouter(tags=["service"])
 @router.get("/healthz")
 def healthz(request: Request) -> dict:
     ctx = context(request)
+    figures = ctx.executor.figures()
     return {
         "status": "ok",
         "version": ropearm.__version__,
-        "running": ctx.executor.running,
+        **figures,
         "queued": ctx.store.count("queued"),
+        "max_queue": ctx.settings.max_queue,
     }

@@ -4,19 +4,23 @@ from __future__ import annotations
 
 import io
 import json
+import math
+import shutil
 import tempfile
 from pathlib import Path
 from typing import Literal
 
 import numpy as np
 from fastapi import HTTPException, Query, Request
-from fastapi.responses import FileResponse, Response
+from fastapi.responses import FileResponse, Response, StreamingResponse
+from starlette.background import BackgroundTask
 
 import ropearm
 from ropearm.jobs import SimulationJob
-from ropearm.sim.result import json_safe
+from ropearm.model import ModelError
 
 from ...errors import codes
+from ...result_stream import json_chunks, json_size_estimate
 from ...views import JobList, JobView
 from ..collection import job_routes
 from ..context import context, get_job, negotiated
@@ -28,7 +32,8 @@ router = job_routes(
     JobView,
     JobList,
     submit_doc="A simulation: checked in full before it is queued (422 naming the field).",
-    cancel_doc="Cancels a queued or running simulation (its job process is killed).",
+    cancel_doc="Cancels a queued or running simulation (its job process is killed at "
+    "once); deletes a finished one with its result files.",
 )
 
 
@@ -54,7 +59,10 @@ def result(
     if job["status"] not in ("succeeded", "failed") or not path.is_file():
         raise HTTPException(409, f"job is {job['status']}; no result")
     if format is None:
-        format = negotiated(request, {"text/csv": "csv", "application/octet-stream": "npz"})
+        format = negotiated(
+            request,
+            {"application/json": "json", "text/csv": "csv", "application/octet-stream": "npz"},
+        )
     if format == "npz" and decimation == 1:
         return FileResponse(path, media_type="application/octet-stream", filename=f"{job_id}.npz")
     res = ropearm.SimulationResult.load(path)
@@ -70,19 +78,21 @@ def result(
         )
         return Response(buf.getvalue(), media_type="application/octet-stream")
     if format == "csv":
-        with tempfile.TemporaryDirectory() as tmp:
-            sub = ropearm.SimulationResult(
-                res.times[sel], res.states[sel], res.outputs[sel], res.metadata
-            )
-            text = sub.to_csv(Path(tmp) / "r.csv").read_text()
-        return Response(text, media_type="text/csv")
-    names = [n for n, _ in res.layouts()[1].blocks]
-    return json_safe(
-        {
-            "times_s": res.times[sel].tolist(),
-            "states": {n: res.state(n)[sel].tolist() for n, _ in res.layouts()[0].blocks},
-            "outputs": {n: np.asarray(res.output(n))[sel].tolist() for n in names},
-            "summary": res.summary(),
-            "metadata": res.metadata,
-        }
-    )
+        tmp = Path(tempfile.mkdtemp(prefix=".csv.", dir=ctx.store.results))
+        sub = ropearm.SimulationResult(
+            res.times[sel], res.states[sel], res.outputs[sel], res.metadata
+        )
+        csv = sub.to_csv(tmp / f"{job_id}.csv")
+        return FileResponse(
+            csv, media_type="text/csv", background=BackgroundTask(shutil.rmtree, tmp, True)
+        )
+    size = json_size_estimate(res, decimation)
+    limit = ctx.settings.max_json_result_bytes
+    if size > limit:
+        raise ModelError(
+            "decimation",
+            f"the JSON result would be about {size / 1e6:.3g} MB, over this server's limit "
+            f"of {limit / 1e6:.3g} MB; ask for format=npz, or a decimation of at least "
+            f"{math.ceil(decimation * size / limit)}",
+        )
+    return StreamingResponse(json_chunks(res, decimation), media_type="application/json")

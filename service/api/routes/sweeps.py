@@ -3,6 +3,7 @@ job process on a local Dask cluster or on the scheduler at ``ROPEARM_DASK_SCHEDU
 
 from __future__ import annotations
 
+import importlib.util
 from typing import Literal
 
 from fastapi import HTTPException, Request
@@ -17,6 +18,17 @@ from ...views import SweepList, SweepView
 from ..collection import job_routes
 from ..context import context, get_job, negotiated
 
+
+def require_dask() -> None:
+    """Sweeps run on Dask: 501 when the server has no ``distributed`` package."""
+    if importlib.util.find_spec("distributed") is None:
+        raise HTTPException(
+            501,
+            "this server cannot run sweeps: it needs the Python package dask[distributed] "
+            "(pip install 'ropearm[sweep]')",
+        )
+
+
 router = job_routes(
     "sweep",
     "/v1/sweeps",
@@ -25,7 +37,9 @@ router = job_routes(
     SweepList,
     submit_doc="Validated in full before it is queued (422 naming the field); runs on a local "
     "Dask cluster, or on the scheduler at ROPEARM_DASK_SCHEDULER.",
-    cancel_doc="Stops the sweep and its local Dask workers; the rows done so far stay readable.",
+    cancel_doc="Stops a running sweep and its local Dask workers (the rows done so far "
+    "stay readable); deletes a finished one with its files.",
+    precheck=require_dask,
 )
 
 
@@ -57,7 +71,14 @@ def sweep_result(
     job = get_job(ctx, job_id, "sweep", with_spec=True)
     out = sweep_dir(ctx.settings.data_dir, job_id)
     if format is None:
-        format = negotiated(request, {"text/csv": "csv", "parquet": "parquet"})
+        format = negotiated(
+            request,
+            {
+                "application/json": "json",
+                "text/csv": "csv",
+                "application/vnd.apache.parquet": "parquet",
+            },
+        )
     if format == "json" and job["status"] != "queued":
         spec = load_spec(job["spec"], task_limit=ctx.settings.max_sweep_tasks)
         rows = table_rows(spec, Journal(out / "journal.jsonl").read())
