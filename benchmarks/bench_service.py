@@ -18,9 +18,11 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
-from helpers_http_load import concurrent_gets
+from helpers_http_load import concurrent_fresh_gets, concurrent_gets
+from helpers_service import server
 from machine import print_machine
-from test_service import server
+
+GOAL_P99_MS = 100.0
 
 
 def main() -> None:
@@ -44,6 +46,17 @@ def main() -> None:
                     f"max {lat.max():6.1f} ms, {(warmup + rounds) * n / wall:6.0f} req/s, "
                     f"errors {errors}"
                 )
+        print("  a client that opens a new connection for every request (200 at once):")
+        for rounds in (5,):
+            res = concurrent_fresh_gets(str(client.base_url), paths, 200, rounds)
+            lat = np.array([dt for _, dt in res]) * 1e3
+            p99 = np.percentile(lat, 99)
+            print(
+                f"   200 at once x {rounds} rounds, a new connection each: p50 "
+                f"{np.percentile(lat, 50):6.1f} ms, p99 {p99:6.1f} ms, max {lat.max():6.1f} ms, "
+                f"errors {sum(code != 200 for code, _ in res)}; goal p99 <= {GOAL_P99_MS:g} ms: "
+                f"{'met' if p99 <= GOAL_P99_MS else 'NOT met'}"
+            )
         running = client.get("/v1/simulations", params={"status": "running"}).json()["total"]
         print(f"  jobs running during the bursts: {running} of 2 workers")
 

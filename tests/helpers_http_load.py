@@ -66,3 +66,42 @@ def concurrent_gets(
     first request of a new connection costs the server more). Returns (status code, latency
     in s) per request."""
     return asyncio.run(_rounds(base, paths, n, rounds, headers or {}, warmup))
+
+
+async def _fresh(
+    base: str, paths: list[str], n: int, rounds: int, headers: dict[str, str]
+) -> list[tuple[int, float]]:
+    url = urlsplit(base)
+    extra = "".join(f"{k}: {v}\r\n" for k, v in headers.items())
+
+    async def one(i: int) -> tuple[int, float]:
+        request = (
+            f"GET {paths[i % len(paths)]} HTTP/1.1\r\nHost: {url.netloc}\r\n{extra}"
+            "Connection: close\r\n\r\n"
+        )
+        t0 = time.perf_counter()  # the connection's set-up counts
+        reader, writer = await asyncio.open_connection(url.hostname, url.port)
+        try:
+            writer.write(request.encode())
+            status, _ = await _read_response(reader)
+        finally:
+            writer.close()
+        return status, time.perf_counter() - t0
+
+    results: list[tuple[int, float]] = []
+    for _ in range(rounds):
+        results += await asyncio.gather(*(one(i) for i in range(n)))
+    return results
+
+
+def concurrent_fresh_gets(
+    base: str,
+    paths: list[str],
+    n: int,
+    rounds: int = 1,
+    headers: dict[str, str] | None = None,
+) -> list[tuple[int, float]]:
+    """``rounds`` times, ``n`` GET requests at once, each on a new connection of its own
+    (as a client without connection reuse makes them; the connection's set-up is part of
+    the latency). Returns (status code, latency in s) per request."""
+    return asyncio.run(_fresh(base, paths, n, rounds, headers or {}))

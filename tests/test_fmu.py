@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+import re
 import shutil
 import subprocess
 import sys
@@ -152,16 +154,38 @@ def test_results_do_not_depend_on_the_communication_grid(small_fmus, small_capst
 
 
 def test_non_multiple_step_uses_equal_substeps(small_fmus, small_capstan):
-    """A step that is not a multiple of the internal step is split into equal substeps; the
-    FMU warns once, and the result stays within 1e-6 m of the internal-grid reference."""
+    """A 1.5 h communication step is integrated as the FMU states (ra_fmu.c): ceil(1.5) = 2
+    equal RK4 substeps of 0.75 h, with a warning logged once. The tip then equals
+    ``ropearm.simulate`` on that substep grid (the same C loop and right-hand side) to
+    round-off at every communication point, and differs from the internal-grid run by the
+    discretisation error (so the comparison can tell the two grids apart)."""
     h = default_internal_step(small_capstan)
-    ref, _ = _run(small_fmus[2], [h] * 30)
-    odd, messages = _run(small_fmus[2], [1.5 * h] * 20)
-    assert any(cat == "logStatusWarning" and "equal substeps" in msg for _, cat, msg in messages)
-    t = round(30 * h, 9)
-    diff = float(np.max(np.abs(ref[t] - odd[t])))
-    print(f"non-multiple step 1.5 h: tip difference {diff:.3e} m after {30 * h:.4f} s")
-    assert diff <= 1e-6
+    big = 1.5 * h
+    odd, messages = _run(small_fmus[2], [big] * 20)
+    warnings = [msg for _, cat, msg in messages if cat == "logStatusWarning"]
+    assert len(warnings) == 1, warnings
+    stated = re.search(r"integrating (\d+) equal substeps of (\S+) s", warnings[0])
+    assert stated, warnings[0]
+    n = int(stated.group(1))
+    assert n == math.ceil(big / h) == 2  # equal substeps no longer than h, as few as that
+    assert float(stated.group(2)) == pytest.approx(big / n, rel=1e-5)  # printed with %g
+    ref = ropearm.simulate(small_capstan, t_end=20 * big, dt=big / n, decimation=n)
+    ref_tip = ref.output("tip_position")[1:]
+    fmu_tip = np.array([odd[t] for t in sorted(odd)])
+    assert fmu_tip.shape == ref_tip.shape == (20, 3)
+    # 40 RK4 steps of the same compiled code: the two agree bit for bit on this machine;
+    # 1e-12 relative leaves room for a compiler that contracts differently (a few ulp per
+    # step, 40 steps) while staying ~1000 x below the grid effect measured below
+    scale = float(np.max(np.abs(ref_tip)))
+    diff = float(np.max(np.abs(fmu_tip - ref_tip)))
+    internal, _ = _run(small_fmus[2], [h] * 30)
+    grid_effect = float(np.max(np.abs(internal[round(30 * h, 9)] - fmu_tip[-1])))
+    print(
+        f"1.5 h steps: |FMU - simulate(dt = 0.75 h)| = {diff:.3e} m, "
+        f"|FMU - internal grid h| = {grid_effect:.3e} m after {30 * h:.4f} s"
+    )
+    assert diff <= 1e-12 * scale
+    assert grid_effect >= 100 * 1e-12 * scale
 
 
 def test_get_set_state_is_bit_identical(small_fmus):

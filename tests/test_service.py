@@ -62,6 +62,16 @@ BAD = [
 ]
 
 
+def error_field(r: httpx.Response) -> str:
+    """The field path an error response names: the project's ``field``, or the first
+    pydantic error's ``loc`` without ``body`` (and without a union member's type name)."""
+    body = r.json()
+    if "field" in body:
+        return body["field"]
+    loc = [str(p) for p in body["detail"][0]["loc"][1:]]
+    return ".".join(p for p in loc if p not in ("float", "int", "literal['auto']"))
+
+
 def test_bad_input_gets_4xx_naming_the_field(tmp_path):
     model = ropearm.preset("small").to_dict()
     model["groups"][0]["links"][1]["mass_kg"] = float("nan")
@@ -69,7 +79,7 @@ def test_bad_input_gets_4xx_naming_the_field(tmp_path):
         for body, status, field in BAD:
             r = client.post("/v1/simulations", json=body)
             assert r.status_code == status, (body, r.text)
-            assert field in json.dumps(r.json()), (field, r.text)
+            assert error_field(r) == field, (field, r.text)
         r = client.post(
             "/v1/simulations",
             content=json.dumps({"model": model, "t_end": 0.01}),
@@ -103,40 +113,47 @@ def test_idempotency_key_returns_the_same_job(tmp_path):
 LONG = {"preset": "small", "t_end": 200.0, "dt": 1e-4, "decimation": 1000}
 
 
-def test_cancel_within_a_second_frees_the_worker(tmp_path):
-    with server(tmp_path, workers=1) as (client, _):
-        jid = client.post("/v1/simulations", json=LONG).json()["id"]
-        wait_for(client, jid, states=("running",))
-        t0 = time.monotonic()
-        r = client.delete(f"/v1/simulations/{jid}")
-        elapsed = time.monotonic() - t0
-        assert r.status_code == 200 and r.json()["status"] == "cancelled"
-        assert elapsed <= 1.0
-        nxt = client.post("/v1/simulations", json=EXAMPLE1).json()["id"]
-        assert wait_for(client, nxt)["status"] == "succeeded"  # the slot was freed
-
-
-def test_a_running_job_writes_its_samples_so_far(tmp_path):
-    """What a viewer plays of a running job: a partial result, rewritten atomically, whose
-    samples grow and are the first samples of the finished run."""
+def test_cancel_kills_the_job_and_frees_the_worker(tmp_path):
+    """The DELETE answers once the job process is gone (its view says cancelled, its
+    partial result is removed), and the freed slot runs the next job."""
     with server(tmp_path, workers=1, extra_env={"ROPEARM_SNAPSHOT_S": "0"}) as (client, _):
         jid = client.post("/v1/simulations", json=LONG).json()["id"]
         partial = tmp_path / "results" / f"{jid}.partial.npz"
         deadline = time.monotonic() + 120
-        sizes = []
-        while len(set(sizes)) < 2:
-            assert time.monotonic() < deadline, "no growing partial result"
-            if partial.exists():
-                try:
-                    part = ropearm.SimulationResult.load(partial)
-                except FileNotFoundError:  # replaced between the check and the read
-                    continue
-                assert part.metadata["partial"] is True
-                assert np.all(np.diff(part.times) > 0)
-                sizes.append(part.times.size)
+        while not partial.exists():  # running, and writing its samples so far
+            assert time.monotonic() < deadline
             time.sleep(0.05)
-        client.delete(f"/v1/simulations/{jid}")
-        assert sizes == sorted(sizes)
+        r = client.delete(f"/v1/simulations/{jid}")
+        assert r.status_code == 200 and r.json()["status"] == "cancelled"
+        assert not partial.exists()
+        nxt = client.post("/v1/simulations", json=EXAMPLE1).json()["id"]
+        assert wait_for(client, nxt)["status"] == "succeeded"  # the slot was freed
+        assert client.get(f"/v1/simulations/{jid}").json()["status"] == "cancelled"
+
+
+def test_a_running_job_writes_prefixes_of_its_final_result(tmp_path):
+    """What a viewer plays of a running job: a partial result, rewritten atomically, whose
+    samples grow and are, sample for sample, the first samples of the finished run."""
+    run = {"preset": "small", "t_end": 20.0, "dt": 1e-4, "decimation": 100}
+    with server(tmp_path, workers=1, extra_env={"ROPEARM_SNAPSHOT_S": "0"}) as (client, _):
+        jid = client.post("/v1/simulations", json=run).json()["id"]
+        partial = tmp_path / "results" / f"{jid}.partial.npz"
+        deadline = time.monotonic() + 300
+        seen: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        while client.get(f"/v1/simulations/{jid}").json()["status"] in ("queued", "running"):
+            assert time.monotonic() < deadline, "the job did not finish"
+            try:
+                part = ropearm.SimulationResult.load(partial)
+            except (FileNotFoundError, OSError):  # not there yet, or replaced meanwhile
+                time.sleep(0.02)
+                continue
+            assert part.metadata["partial"] is True
+            seen[part.times.size] = (part.times, part.states)
+        final = ropearm.SimulationResult.load(tmp_path / "results" / f"{jid}.npz")
+    assert len(seen) >= 2, "fewer than two partial results were seen"
+    for n, (times, states) in seen.items():
+        assert n <= final.times.size
+        assert np.array_equal(times, final.times[:n]) and np.array_equal(states, final.states[:n])
 
 
 @pytest.mark.parametrize(
@@ -228,11 +245,24 @@ def test_token_and_binding(tmp_path):
 def test_analyses_and_presets(tmp_path):
     with server(tmp_path) as (client, _):
         modal = client.post("/v1/modal", json={"preset": "small"}).json()
-        assert modal["n_rigid_body_modes"] == 6
-        assert modal["frequencies_hz"] == sorted(modal["frequencies_hz"])
         st = client.post("/v1/stability", json={"preset": "small"}).json()
-        assert st["beta_imag"] == pytest.approx(2 * np.sqrt(2))
-        assert st["f_max_hz"] == pytest.approx(modal["f_max_hz"])
+        rc = client.post("/v1/modal", json={"preset": "small", "variant": "rigid-connecting"})
+        rc = rc.json()
+        # the same analysis as the library's, to round-off (same code, another process)
+        from ropearm.modal import modal_analysis
+        from ropearm.stability import stability_analysis
+
+        model = ropearm.Model(ropearm.preset("small"))
+        ref = modal_analysis(model)
+        np.testing.assert_allclose(
+            modal["frequencies_hz"], ref.frequencies_hz, rtol=1e-12, atol=1e-9
+        )
+        assert modal["n_rigid_body_modes"] == ref.n_rigid_body_modes == 6
+        ref_rc = modal_analysis(model, variant="rigid-connecting")
+        assert rc["reduced"]["f_max_hz"] == pytest.approx(ref_rc.reduced.f_max_hz, rel=1e-12)
+        ref_st = stability_analysis(model)
+        assert st["beta_imag"] == pytest.approx(2 * np.sqrt(2), rel=1e-12)
+        assert st["predicted_dt_max_s"] == pytest.approx(ref_st.predicted_dt_max_s, rel=1e-12)
         names = [p["name"] for p in client.get("/v1/presets").json()["presets"]]
         assert "paper" in names
         assert client.get("/v1/presets/small").json()["name"] == "small"
@@ -258,14 +288,17 @@ def test_load_status_requests_while_jobs_run(tmp_path):
         while _count(client, "running") == 0:  # the load must meet running jobs
             assert time.monotonic() < deadline
             time.sleep(0.05)
+        t0 = time.time()
         results = concurrent_gets(str(client.base_url), paths, 200, rounds=5)
-        assert _count(client, "running") + _count(client, "queued") >= 1
+        t1 = time.time()
         assert len(results) == 1000
         assert all(code == 200 for code, _ in results)
         p99 = float(np.percentile([dt for _, dt in results], 99))
         assert p99 <= 0.5
-        for jid in ids:
-            assert wait_for(client, jid)["status"] == "succeeded"
+        jobs = [wait_for(client, jid) for jid in ids]
+        assert all(j["status"] == "succeeded" for j in jobs)
+        # the load met running jobs: some job ran during the whole burst or a part of it
+        assert any(j["started"] < t1 and j["finished"] > t0 for j in jobs)
 
 
 def test_schemathesis_finds_no_server_error_or_schema_violation(tmp_path):

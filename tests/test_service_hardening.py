@@ -236,6 +236,23 @@ def test_a_server_bug_is_a_500_with_an_id_and_a_model_without_ropes_runs(tmp_pat
         def broken(*a, **k):
             raise RuntimeError("a bug in the store")
 
+        # a server without Dask refuses sweeps at submission, stores nothing
+        import importlib.util
+
+        real_find_spec = importlib.util.find_spec
+
+        def no_dask(name, *a, **k):
+            return None if name == "distributed" else real_find_spec(name, *a, **k)
+
+        importlib.util.find_spec = no_dask
+        try:
+            sweep = {"job": {"kind": "modal"}, "parameters": [{"path": "kc_scale", "values": [1]}]}
+            r = client.post("/v1/sweeps", json=sweep)
+        finally:
+            importlib.util.find_spec = real_find_spec
+        assert r.status_code == 501 and "dask" in r.text
+        assert client.get("/v1/sweeps").json()["total"] == 0
+
         app.state.store.list = broken
         with caplog.at_level("ERROR", logger="ropearm.service"):
             r = client.get("/v1/simulations")

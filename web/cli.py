@@ -55,17 +55,16 @@ class ArgumentError(ValueError):
 
 
 def _check_out(path: str | None, what: str, suffix: str) -> Path | None:
+    from .export import check_out_path
+
     if path is None:
         return None
-    p = Path(path)
-    if p.suffix.lower() != suffix:
+    if Path(path).suffix.lower() != suffix:
         raise ArgumentError(f"{what}: must end in {suffix}, got {path!r}")
-    parent = p.parent if str(p.parent) else Path(".")
-    if not parent.is_dir():
-        raise ArgumentError(f"{what}: directory {str(parent)!r} does not exist")
-    if p.is_dir():
-        raise ArgumentError(f"{what}: {path!r} is a directory")
-    return p
+    try:
+        return check_out_path(path, what)
+    except ValueError as exc:
+        raise ArgumentError(str(exc)) from None
 
 
 def _size(text: str) -> tuple[int, int]:

@@ -71,15 +71,15 @@ def check_size(size: object) -> tuple[int, int]:
     return int(w), int(h)
 
 
-def check_out_path(path: str | Path) -> Path:
+def check_out_path(path: str | Path, what: str = "path") -> Path:
     """``path`` as a :class:`~pathlib.Path` if a file can be written there (its directory
-    exists, it is not a directory), else a :class:`ValueError` naming ``path``."""
+    exists, it is not a directory), else a :class:`ValueError` naming ``what``."""
     p = Path(path)
     parent = p.parent if str(p.parent) else Path(".")
     if not parent.is_dir():
-        raise ValueError(f"path: directory {str(parent)!r} does not exist")
+        raise ValueError(f"{what}: directory {str(parent)!r} does not exist")
     if p.is_dir():
-        raise ValueError(f"path: {str(p)!r} is a directory")
+        raise ValueError(f"{what}: {str(path)!r} is a directory")
     return p
 
 
