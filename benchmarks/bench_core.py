@@ -1,15 +1,20 @@
 """Dynamics-core benchmark (issue 2): RHS, Pinocchio's aba, RK4 step, Example 1, builds.
 
-Run: ``python benchmarks/bench_core.py [--json]``. Every figure is the median of several
-repeats; the machine is printed with them. The cold build runs in a fresh cache directory in
-a subprocess; the cached start is a new process that imports ropearm and loads the compiled
-paper model from a warm cache.
+Run: ``python benchmarks/bench_core.py [--json PATH]``. Every figure is the median of
+several repeats; the machine is printed with them. The cold build runs in a fresh cache
+directory in a subprocess; the cached start is a new process that imports ropearm and loads
+the compiled paper model from a warm cache.
+
+The RHS is compared with Pinocchio's ``aba`` like with like, twice: per call from Python
+(``model.library.ode`` against ``pin.aba``, each called in a Python loop), and per call in a
+compiled loop (``model.library.repeat_ode``, a C loop, against ``pin.abaInParallel`` with one
+thread over a batch of the same configuration, a C++ loop). Pinocchio's chain has no ropes or
+springs: it is the rigid-body part of the same 30-link arm.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import statistics
 import subprocess
@@ -21,7 +26,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from machine import machine_info, print_machine
+from machine import json_argument, print_machine, write_json
 
 import ropearm
 from ropearm.sim.state import example1_state
@@ -60,12 +65,17 @@ def bench_pinocchio(model: ropearm.Model) -> dict:
     tau = np.zeros(pm.nv)
     n = 20000
     aba = median_time(lambda: [pin.aba(pm, pd, q, v, tau) for _ in range(n)], 5) / n
-    # the Python binding's own cost, from the cheapest call of the same shape
-    overhead = median_time(lambda: [pin.neutral(pm) for _ in range(n)], 5) / n
+    # a compiled loop: one thread of Pinocchio's batched aba over n copies of the state
+    pool = pin.ModelPool(pm, 1)
+    qs, vs, taus = (np.asfortranarray(np.repeat(a[:, None], n, axis=1)) for a in (q, v, tau))
+    acc = np.zeros((pm.nv, n), order="F")
+    ref = pin.aba(pm, pd, q, v, tau)
+    pin.abaInParallel(1, pool, qs, vs, taus, acc)
+    assert np.allclose(acc[:, -1], ref, rtol=1e-12, atol=1e-12)  # the same computation
+    looped = median_time(lambda: pin.abaInParallel(1, pool, qs, vs, taus, acc), 7) / n
     return {
         "pinocchio_aba_us_per_python_call": aba * 1e6,
-        "pinocchio_neutral_us_per_python_call": overhead * 1e6,
-        "pinocchio_aba_us_estimated_in_cpp": max(aba - overhead, 0.0) * 1e6,
+        "pinocchio_aba_us_in_compiled_loop": looped * 1e6,
     }
 
 
@@ -130,29 +140,50 @@ def bench_builds() -> dict:
     }
 
 
+LABELS = {
+    "rhs_us_in_c": "RHS, paper preset, in a C loop (repeat_ode), us",
+    "rhs_us_per_python_call": "RHS, paper preset, per Python call (ode), us",
+    "rhs_us_in_c_capstan_variant": "RHS, capstan-friction variant, in a C loop, us",
+    "pinocchio_aba_us_per_python_call": "Pinocchio aba, no ropes, per Python call, us",
+    "pinocchio_aba_us_in_compiled_loop": "Pinocchio aba, no ropes, in a C++ loop, us",
+    "rhs_over_pinocchio_aba_python_call": "RHS / aba, both per Python call",
+    "rhs_over_pinocchio_aba_compiled_loop": "RHS / aba, both in a compiled loop",
+    "rk4_step_us": "one RK4 step of the paper preset, us",
+    "example1_cpu_s": "Example 1 (1 s, dt 3e-4 s, RK4), CPU s",
+    "example1_real_time_factor": "Example 1, simulated / CPU time",
+    "max_rel_err_linear_momentum": "Example 1, relative drift of the linear momentum",
+    "max_rel_err_angular_momentum": "Example 1, relative drift of the angular momentum",
+    "max_rel_err_energy": "Example 1, relative drift of the energy",
+    "cold_build_s": "cold build in a fresh cache (subprocess), s",
+    "cached_start_s": "import + load the compiled paper model, warm cache, s",
+    "cached_start_process_s": "the same as a whole new process, s",
+}
+
+
 def main() -> None:
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--json", action="store_true")
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    json_argument(ap)
     args = ap.parse_args()
+    print_machine()
     model = ropearm.Model.from_preset("paper")
     figures = {}
     figures.update(bench_rhs(model))
     capstan = ropearm.Model(model.description, capstan=True)
     figures["rhs_us_in_c_capstan_variant"] = bench_rhs(capstan)["rhs_us_in_c"]
     figures.update(bench_pinocchio(model))
-    figures["rhs_over_pinocchio_aba"] = (
-        figures["rhs_us_in_c"] / figures["pinocchio_aba_us_per_python_call"]
+    figures["rhs_over_pinocchio_aba_python_call"] = (
+        figures["rhs_us_per_python_call"] / figures["pinocchio_aba_us_per_python_call"]
+    )
+    figures["rhs_over_pinocchio_aba_compiled_loop"] = (
+        figures["rhs_us_in_c"] / figures["pinocchio_aba_us_in_compiled_loop"]
     )
     figures.update(bench_rk4_step(model))
     figures.update(bench_example1(model))
     figures.update(bench_builds())
-    if args.json:
-        print(json.dumps({"machine": machine_info(), "figures": figures}, indent=2))
-        return
-    print_machine()
     print("paper preset: 30 links (60 joints), 50 connecting springs, 15 driving ropes")
     for k, v in figures.items():
-        print(f"  {k:40s} {v:.4g}")
+        print(f"  {k:40s} {v:10.4g}  {LABELS.get(k, '')}")
+    write_json(args.json, "bench_core", figures)
 
 
 if __name__ == "__main__":

@@ -1,8 +1,8 @@
 """Viewer benchmark (issue 7): server-side frame update for the paper preset.
 
-Run: ``python benchmarks/bench_web.py``. Prints the machine, then for a saved paper run
-(Numerical Example 1, 0.1 s at dt = 3e-4 s, every step kept: 31 bodies, 15 ropes, 540
-rope divisions, 335 frames):
+Run: ``python benchmarks/bench_web.py [--json PATH]``. Prints the machine, then for a saved
+paper run (Numerical Example 1, 0.1 s at dt = 3e-4 s, every step kept: 31 bodies, 15 ropes,
+540 rope divisions, 335 frames):
 
 * the time to load the result and precompute all frames;
 * the server-side frame update (scene handles + time slider + readout + plots, in one
@@ -11,11 +11,15 @@ rope divisions, 335 frames):
   30 frames per second);
 * the update rate the playback ticker holds with that tab playing (target 30 / s).
 
-Target: median <= 10 ms, so that playback holds 30 frames per second.
+Target: median <= 10 ms, so that playback holds 30 frames per second. The verdict is on the
+update with a browser connected; without playwright, Debian's chromium or the font, that
+figure is not measured, the benchmark says so and why, and judges the server-side update
+without a browser instead (a lower bound of the real cost: it labels the verdict so).
 """
 
 from __future__ import annotations
 
+import argparse
 import statistics
 import sys
 import tempfile
@@ -25,7 +29,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from machine import print_machine
+from machine import json_argument, print_machine, write_json
 
 import ropearm
 
@@ -66,19 +70,29 @@ def bench_server_scope(run) -> tuple[list[float], list[float]]:
         server.stop()
 
 
-def bench_browser(path: Path) -> tuple[list[float], float] | None:
-    """Frame updates with a headless Chromium tab connected; None without playwright,
-    Debian's chromium or the DejaVu font (packages ``chromium``, ``fonts-dejavu-core``)."""
+def browser_missing() -> str | None:
+    """Why the browser figure cannot be measured here (None: it can)."""
     try:
-        from playwright.sync_api import sync_playwright
+        import playwright.sync_api  # noqa: F401
     except ImportError:
-        return None
+        return "the Python package playwright is not installed"
     sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
-    from helpers_browser import CHROMIUM, FONT, launch, wait_for, wait_rendered
-    from ropearm.web import start_viewer
+    from helpers_browser import CHROMIUM, FONT
 
-    if not (Path(CHROMIUM).exists() and Path(FONT).exists()):
-        return None
+    if not Path(CHROMIUM).exists():
+        return f"no {CHROMIUM} (Debian package chromium)"
+    if not Path(FONT).exists():
+        return f"no {FONT} (Debian package fonts-dejavu-core)"
+    return None
+
+
+def bench_browser(path: Path) -> tuple[list[float], float]:
+    """Frame updates with a headless Chromium tab connected (see :func:`browser_missing`)."""
+    from playwright.sync_api import sync_playwright
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+    from helpers_browser import launch, wait_for, wait_rendered
+    from ropearm.web import start_viewer
 
     with start_viewer(path, port=0) as handle, sync_playwright() as p:
         browser = launch(p)
@@ -120,10 +134,15 @@ def bench_browser(path: Path) -> tuple[list[float], float] | None:
 
 
 def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    json_argument(ap)
+    args = ap.parse_args()
     print_machine()
     from ropearm.web.run import LoadedRun
     from ropearm.web.sources import load_result
 
+    figures: dict = {}
+    notes: list[str] = []
     with tempfile.TemporaryDirectory() as tmp:
         path = paper_run(Path(tmp))
         loads = []
@@ -136,24 +155,37 @@ def main() -> None:
             f"paper run: {g.n_bodies} bodies, {g.n_ropes} ropes, {len(g.segments)} rope "
             f"divisions, {run.n_frames} frames"
         )
-        print(f"load + precompute all frames: {statistics.median(loads):.3f} s")
+        figures["load_precompute_s"] = statistics.median(loads)
+        print(f"load + precompute all frames: {figures['load_precompute_s']:.3f} s")
         throttled, forced = bench_server_scope(run)
+        figures["update_no_browser_median_ms"] = float(np.median(throttled))
+        figures["update_no_browser_p95_ms"] = float(np.percentile(throttled, 95))
+        figures["update_no_browser_all_plots_median_ms"] = float(np.median(forced))
         print(f"frame update, no browser, plots throttled (as in playback): {stats(throttled)}")
         print(f"frame update, no browser, every plot every frame: {stats(forced)}")
-        with_browser = bench_browser(path)
-        if with_browser is None:
-            print(
-                "frame update with a browser: skipped (no playwright, /usr/bin/chromium or "
-                "fonts-dejavu-core)"
+        missing = browser_missing()
+        if missing is not None:
+            note = f"browser figure NOT measured: {missing}"
+            print(f"frame update with a headless Chromium tab connected: {note}")
+            notes.append(note)
+            figures.update(
+                update_browser_median_ms=None, update_browser_p95_ms=None, playback_rate_hz=None
             )
-            median = float(np.median(throttled))
+            median, judged = figures["update_no_browser_median_ms"], "without a browser"
         else:
-            ms, rate = with_browser
+            ms, rate = bench_browser(path)
             print(f"frame update, one headless Chromium tab connected: {stats(ms)}")
             print(f"playback updates pushed per second (tick 30 Hz): {rate:.1f}")
-            median = float(np.median(ms))
+            figures["update_browser_median_ms"] = float(np.median(ms))
+            figures["update_browser_p95_ms"] = float(np.percentile(ms, 95))
+            figures["playback_rate_hz"] = rate
+            median, judged = figures["update_browser_median_ms"], "with a browser connected"
     verdict = "meets" if median <= TARGET_MS else "MISSES"
-    print(f"target: median <= {TARGET_MS:g} ms ({verdict} it: {median:.2f} ms)")
+    figures["verdict_on"] = judged
+    print(f"target: median <= {TARGET_MS:g} ms, judged {judged} ({verdict} it: {median:.2f} ms)")
+    if missing is not None:
+        print("  (no browser: the verdict is on the server-side update alone, a lower bound)")
+    write_json(args.json, "bench_web", figures, notes)
 
 
 if __name__ == "__main__":

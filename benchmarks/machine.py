@@ -1,10 +1,15 @@
-"""The machine a benchmark ran on (printed with every benchmark's figures)."""
+"""The machine a benchmark ran on (printed with every benchmark's figures), and the small
+JSON file of a benchmark's figures (``--json PATH``, read by ``benchmarks/figures.py``)."""
 
 from __future__ import annotations
 
+import argparse
+import datetime
+import json
 import os
 import platform
 import subprocess
+from pathlib import Path
 
 
 def machine_info() -> dict:
@@ -43,3 +48,32 @@ def machine_info() -> dict:
 def print_machine() -> None:
     info = machine_info()
     print("machine:", ", ".join(f"{k}={v}" for k, v in info.items()))
+
+
+def json_argument(ap: argparse.ArgumentParser) -> None:
+    ap.add_argument(
+        "--json",
+        metavar="PATH",
+        type=Path,
+        help="also write the figures and the machine to this JSON file",
+    )
+
+
+def write_json(path: Path | None, benchmark: str, figures: dict, notes: list[str] = ()) -> None:
+    """Write ``{"benchmark", "date", "machine", "figures", "notes"}`` to ``path`` (if given).
+    ``figures`` maps a name to a number, a string or None (a figure that was not measured;
+    ``notes`` say why)."""
+    if path is None:
+        return
+    doc = {
+        "benchmark": benchmark,
+        "date": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
+        "machine": machine_info(),
+        "figures": figures,
+        "notes": list(notes),
+    }
+    path = Path(path)
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps(doc, indent=2) + "\n")
+    os.replace(tmp, path)
+    print(f"figures written to {path}")

@@ -11,6 +11,7 @@ Quick start::
 __version__ = "0.1.0"
 
 from .compiled import Model
+from .linearize import StateSpace, linearize
 from .model import ModelDescription, ModelError, preset
 from .sim.result import SimulationResult
 from .sim.signals import Constant, InputSchedule, Ramp, Sine, Table
@@ -26,10 +27,12 @@ __all__ = [
     "Ramp",
     "SimulationResult",
     "Sine",
+    "StateSpace",
     "Table",
     "__version__",
     "example1_state",
     "initial_state",
+    "linearize",
     "preset",
     "simulate",
 ]

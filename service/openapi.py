@@ -8,7 +8,7 @@ from fastapi.openapi.utils import get_openapi
 from .model_schema import openapi_components
 
 #: request bodies whose ``model`` field is a full model description
-MODEL_BODIES = ("SimulationJob", "ModalJob", "StabilityJob")
+MODEL_BODIES = ("SimulationJob", "ModalJob", "StabilityJob", "LinearizeJob")
 
 
 def openapi_document(app: FastAPI) -> dict:

@@ -49,9 +49,12 @@ def main(argv: list[str] | None = None) -> int:
     # still runs the viewer's shutdown below
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, _exit_cleanly)
+    from ropearm.web.address import check_bindable
+
     try:
+        check_bindable(args.host, args.port, ("--host", "--port"))  # before anything binds
         app = create_app()
-    except ValueError as exc:  # a setting from the environment, named in the message
+    except ValueError as exc:  # a setting from the environment, or the address, named
         print(f"ropearm serve: error: {exc}", file=sys.stderr)
         return 2
     viewer = None

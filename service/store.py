@@ -23,7 +23,7 @@ from ropearm.sim.result import json_safe
 
 STATUSES = ("queued", "running", "succeeded", "failed", "cancelled")
 #: kinds whose request waits for the job: they run before queued simulations and sweeps
-WAITED_KINDS = ("modal", "stability", "fmu", "step")
+WAITED_KINDS = ("modal", "stability", "fmu", "step", "linearize")
 SCHEMA = """
 CREATE TABLE IF NOT EXISTS jobs (
     id TEXT PRIMARY KEY,

@@ -43,3 +43,10 @@ def rope_angles(points: np.ndarray) -> np.ndarray:
     cos = np.clip(np.sum(u[:-1] * u[1:], axis=1), -1.0, 1.0)
     sin = np.linalg.norm(np.cross(u[:-1], u[1:]), axis=1)
     return np.arctan2(sin, cos)
+
+
+def tip_position(desc: ModelDescription, x: np.ndarray) -> np.ndarray:
+    """World origin of the tip frame: ``(0, 0, L_N) + tip.offset_m`` in the last link's frame."""
+    rot, pos = body_poses(desc, x)[-1]
+    local = np.array(desc.tip.offset_m) + np.array([0.0, 0.0, desc.links[-1].length_m])
+    return pos + rot @ local

@@ -3,16 +3,21 @@
 from __future__ import annotations
 
 import json
+import math
 import os
 import subprocess
 import sys
 
 import numpy as np
+import pytest
 
 import ropearm
 from ropearm.codegen.build import build_library
 from ropearm.dynamics.topology import Topology
+from ropearm.modal import modal_analysis
 from ropearm.model import preset
+from ropearm.sim.tableaux import tableau
+from ropearm.stability import imaginary_axis_bound
 
 
 def run_cli(*args: str, env: dict | None = None) -> subprocess.CompletedProcess:
@@ -26,6 +31,8 @@ def run_cli(*args: str, env: dict | None = None) -> subprocess.CompletedProcess:
 
 
 def test_simulate_json(tmp_path):
+    """The JSON figures are those of the saved run: its conservation figures and tension
+    extremes, exactly (the same arrays, the JSON round trip of a float is exact)."""
     out = tmp_path / "run.npz"
     proc = run_cli(
         "simulate",
@@ -43,23 +50,18 @@ def test_simulate_json(tmp_path):
     )
     assert proc.returncode == 0, proc.stderr
     summary = json.loads(proc.stdout)
-    for key in (
-        "cpu_s",
-        "sim_time_s",
-        "steps",
-        "dt",
-        "max_rel_err_linear_momentum",
-        "max_rel_err_angular_momentum",
-        "max_rel_err_energy",
-        "min_tension_n",
-        "max_tension_n",
-        "diverged",
-    ):
-        assert key in summary
     assert summary["steps"] == 200 and summary["diverged"] is False
-    assert summary["sim_time_s"] == 0.02
+    assert summary["sim_time_s"] == 0.02 and summary["dt"] == 1e-4
     result = ropearm.SimulationResult.load(out)
-    assert result.times[-1] == summary["sim_time_s"]
+    assert result.times[-1] == summary["sim_time_s"] and result.steps == summary["steps"]
+    conservation = result.conservation()
+    assert conservation["max_rel_err_energy"] > 0.0  # a real figure, not a placeholder
+    for key, value in conservation.items():
+        assert summary[key] == value, key
+    tension = result.output("tension")
+    assert summary["min_tension_n"] == tension.min()
+    assert summary["max_tension_n"] == tension.max()
+    assert summary["min_tension_n"] < summary["max_tension_n"]  # the ropes do work
 
 
 def test_cli_errors_name_the_field(tmp_path):
@@ -130,21 +132,38 @@ def test_one_model_many_threads(small_model):
     assert build_library(small_model.topology).key == small_model.built.key
 
 
-def test_modal_and_stability_json():
+def test_modal_and_stability_json(small_model):
+    """The CLI's figures are the library's: the frequencies of ``modal_analysis`` on the same
+    model (to 1e-12 relative; the same code in another process), and the predicted step
+    bound beta / (2 pi f_max) with beta from the RK4 tableau."""
     proc = run_cli("modal", "--preset", "small", "--json")
     assert proc.returncode == 0, proc.stderr
     out = json.loads(proc.stdout)
-    f = out["frequencies_hz"]
-    assert f == sorted(f) and out["f_max_hz"] == f[-1] and out["n_rigid_body_modes"] == 6
+    ref = modal_analysis(small_model)
+    f = np.array(out["frequencies_hz"])
+    assert np.allclose(f, ref.frequencies_hz, rtol=1e-12, atol=1e-12 * ref.f_max_hz)
+    assert out["f_max_hz"] == pytest.approx(ref.f_max_hz, rel=1e-12)
+    assert out["f_max_hz"] == f[-1] and out["n_rigid_body_modes"] == 6
     proc = run_cli(
         "modal", "--preset", "small", "--variant", "rigid-connecting", "--kd-scale", "2", "--json"
     )
+    assert proc.returncode == 0, proc.stderr
     out2 = json.loads(proc.stdout)
+    ref2 = modal_analysis(small_model, variant="rigid-connecting", kd_scale=2.0)
+    for got, want in ((out2, ref2), (out2["reduced"], ref2.reduced)):
+        assert np.allclose(
+            got["frequencies_hz"], want.frequencies_hz, rtol=1e-12, atol=1e-12 * want.f_max_hz
+        )
     assert out2["reduced"]["n_dof"] == 6 + 2 * 2
     proc = run_cli("stability", "--preset", "small", "--json")
+    assert proc.returncode == 0, proc.stderr
     out3 = json.loads(proc.stdout)
-    for key in ("beta_imag", "f_max_hz", "predicted_dt_max_s", "measured_dt_max_s"):
-        assert key in out3
-    assert out3["f_max_hz"] == out["f_max_hz"]
+    beta = imaginary_axis_bound(tableau("rk4"))
+    assert out3["beta_imag"] == pytest.approx(beta, rel=1e-12)
+    assert out3["f_max_hz"] == pytest.approx(ref.f_max_hz, rel=1e-12)
+    assert out3["predicted_dt_max_s"] == pytest.approx(
+        beta / (2 * math.pi * ref.f_max_hz), rel=1e-12
+    )
+    assert out3["measured_dt_max_s"] is None  # not asked for (no --measure)
     proc = run_cli("stability", "--preset", "small", "--method", "euler", "--measure")
     assert proc.returncode == 2 and "no stability interval" in proc.stderr

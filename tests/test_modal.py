@@ -1,4 +1,5 @@
-"""Vibration analysis: the paper's frequencies, rigid-body modes, a closed-form case."""
+"""Vibration analysis: the calibration check and the predictions of the paper's frequencies,
+rigid-body modes, a closed-form case."""
 
 from __future__ import annotations
 
@@ -23,16 +24,37 @@ from ropearm.model import (
 from ropearm.model.presets import solid_box_inertia, solid_cylinder_inertia
 
 
-def test_paper_frequencies(paper_model):
-    """MODEL.md section 6: 1217 Hz and 223 Hz within 0.5 %, the x10 studies within 3 %."""
-    assert modal_analysis(paper_model).f_max_hz == pytest.approx(1217.0, rel=5e-3)
+def test_paper_frequencies_calibration_check(paper_model):
+    """Calibration check, not a prediction: 1217 Hz (elastic) and 223 Hz (rigid-connecting,
+    (M_v, K_dv)) are the targets ropearm/calibration.py fits the two rope stiffnesses to
+    (two targets, two unknowns). The preset ships the root (brentq, xtol 1e-12 in log10 E):
+    measured 8.5e-12 and 9.8e-12 relative; 1e-9 leaves room for the round-off of another
+    machine's eigen solver."""
+    assert modal_analysis(paper_model).f_max_hz == pytest.approx(1217.0, rel=1e-9)
     rc = modal_analysis(paper_model, variant="rigid-connecting")
-    assert rc.f_max_hz == pytest.approx(223.0, rel=5e-3)
-    assert modal_analysis(paper_model, kc_scale=10).f_max_hz == pytest.approx(3840.0, rel=3e-2)
-    assert modal_analysis(paper_model, kd_scale=10).f_max_hz == pytest.approx(1270.0, rel=3e-2)
-    # the exactly constrained rigid-connecting system is far softer (MODEL.md: about 23 Hz)
-    assert rc.reduced.frequencies_hz.size == 16
-    assert 15.0 < rc.reduced.f_max_hz < 35.0
+    assert rc.f_max_hz == pytest.approx(223.0, rel=1e-9)
+
+
+def test_paper_frequency_predictions(paper_model):
+    """The predictions of the calibrated preset (MODEL.md section 6), each against the
+    independent analysis (its figures are whole hertz, so within 0.5 Hz) and the paper:
+
+    * K_cv x 10: measured 3842.22 Hz; independent 3842 Hz (0.22 Hz off); paper 3.84 kHz
+      (0.058 % off; 0.1 %, inside the paper's own rounding of +-5 Hz = 0.13 %);
+    * K_dv x 10: measured 1253.17 Hz; independent 1253 Hz (0.17 Hz off); paper 1.27 kHz
+      (-1.33 % off, outside the paper's rounding: this geometry, the independent analysis
+      included, gives 1253 Hz; 1.5 % bounds what is measured);
+    * the exactly constrained rigid-connecting system (16 group coordinates): measured
+      22.81 Hz, the independent analysis's "about 23 Hz" (two digits: within 0.5 Hz)."""
+    kc10 = modal_analysis(paper_model, kc_scale=10).f_max_hz
+    assert kc10 == pytest.approx(3842.0, abs=0.5)
+    assert kc10 == pytest.approx(3840.0, rel=1e-3)
+    kd10 = modal_analysis(paper_model, kd_scale=10).f_max_hz
+    assert kd10 == pytest.approx(1253.0, abs=0.5)
+    assert kd10 == pytest.approx(1270.0, rel=1.5e-2)
+    rc = modal_analysis(paper_model, variant="rigid-connecting")
+    assert rc.reduced.frequencies_hz.size == 16 and rc.reduced.n_zero_modes == 6
+    assert rc.reduced.f_max_hz == pytest.approx(23.0, abs=0.5)
 
 
 def test_rigid_body_modes_and_mass_normalisation(paper_model):

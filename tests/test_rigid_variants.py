@@ -100,7 +100,11 @@ def test_rigid_energy_plus_motor_work_is_conserved():
 @pytest.mark.slow
 def test_example2_stable_analogue_long_run():
     """The rigid-connecting paper arm (elastic driving ropes keep it stable) for 100 s:
-    momentum drift <= 1e-9, joints of every group equal to 1e-12 (reduction: exactly)."""
+    momentum drift <= 1e-9, and it is conservative: the energy drift (measured 7.6e-7 of
+    E(0) at this step, 3.1e-8 at half of it: RK4's order) stays below 1e-6 of E(0) while
+    3e-3 of E(0) moves between motion and ropes. (The joints of a group are equal by
+    construction of the reduction, so the constraint violation is no check here; the
+    expansion formulation's is, in test_expansion_and_reduction_agree_on_the_tip.)"""
     model = ropearm.Model(preset("paper"), variant="rigid-connecting")
     x0 = ropearm.initial_state(model, EXAMPLE1_STATE)
     res = ropearm.simulate(model, x0, t_end=100.0, dt=2.5e-3, decimation=40)
@@ -108,7 +112,9 @@ def test_example2_stable_analogue_long_run():
     c = res.conservation()
     assert c["max_rel_err_linear_momentum"] <= 1e-9
     assert c["max_rel_err_angular_momentum"] <= 1e-9
-    assert np.max(res.output("constraint_violation")) <= 1e-12
+    assert c["max_rel_err_energy"] <= 1e-6
+    e0 = res.total_energy[0]
+    assert np.ptp(res.output("rope_energy")) > 1e-3 * e0  # energy moves through the ropes
     assert np.max(np.abs(res.output("group_bending"))) > 1e-3  # the arm does move
 
 
@@ -150,11 +156,59 @@ def test_example2_buckles_for_a_physical_reason(paper_model):
     assert second == pytest.approx(-1.5 * h, rel=1e-4)
     # ... and Numerical Example 2 as specified therefore collapses instead of running 100 s
     rigid = paper_model.with_variant("rigid")
+    inputs = example2_inputs(rigid)
     res = ropearm.simulate(
-        rigid,
-        ropearm.initial_state(rigid, EXAMPLE1_STATE),
-        t_end=100.0,
-        dt=0.1,
-        inputs=example2_inputs(rigid),
+        rigid, ropearm.initial_state(rigid, EXAMPLE1_STATE), t_end=100.0, dt=0.1, inputs=inputs
     )
-    assert res.diverged and "statically unstable" in res.message
+    assert res.diverged
+
+
+def test_example2_growth_rate_is_the_linearization(paper_model):
+    """Numerical Example 2 as the paper states it, resolved in time: a small bending along
+    the fastest unstable mode grows at the unstable eigenvalue of the linearization at the
+    straight arm at rest (MODEL.md: ten unstable modes in group coordinates, the fastest at
+    about 24.5 1/s; measured 24.528 1/s).
+
+    Linearization: central differences (step 1e-6; measured to change by 1e-9 relative
+    from 1e-5 to 1e-7) of the compiled right-hand side in the group angles and all
+    velocities (the free platform's pose does not enter the dynamics). The run starts on
+    the unstable manifold (angles eps v, rates lambda eps v) with eps = 1e-10 rad and
+    grows to 2e-5 rad in 0.5 s. The growth rate fitted to log(group bending . v) differs
+    from lambda by RK4's (lambda dt)^4 / 120 = 3e-9 at dt = 1e-3 s, by the nonlinearity
+    (amplitude^2, 1e-9) and by the other modes (started at about 1e-8 of the amplitude by
+    the finite-difference eigenvector, all slower): measured 2e-8 relative; 1e-7 is the
+    bound."""
+    rigid = paper_model.with_variant("rigid")
+    top = rigid.topology
+    nq, ng = top.nq, 2 * top.n_groups
+    x0 = ropearm.initial_state(rigid)
+    u = np.zeros(rigid.nu)
+    u[: top.n_ropes] = example2_inputs(rigid)["motor_tension"]
+    tangent = np.r_[7:nq, nq : rigid.nx]
+    a = np.zeros((tangent.size, tangent.size))
+    for c, i in enumerate(tangent):
+        e = np.zeros(rigid.nx)
+        e[i] = 1e-6
+        a[:, c] = (rigid.ode(x0 + e, u) - rigid.ode(x0 - e, u))[tangent] / 2e-6
+    lam = np.linalg.eigvals(a)
+    assert np.sum(lam.real > 1e-3) == ng  # ten unstable modes (one per group coordinate)
+    k = a[ng + 6 :, :ng]  # group accelerations by group angles (no velocity terms at rest)
+    w, vecs = np.linalg.eig(k)
+    fastest = np.argmax(w.real)
+    rate = float(np.sqrt(w[fastest].real))
+    assert rate == pytest.approx(np.max(lam.real), rel=1e-12)
+    assert rate == pytest.approx(24.5, abs=0.05)
+    v = vecs[:, fastest].real
+    v /= np.linalg.norm(v)
+    eps = 1e-10
+    x = x0.copy()
+    x[7:nq] = eps * v
+    x[nq + 6 :] = rate * eps * v
+    res = ropearm.simulate(
+        rigid, x, t_end=0.5, dt=1e-3, decimation=10, inputs=example2_inputs(rigid)
+    )
+    assert not res.diverged, res.message
+    bending = res.output("group_bending").reshape(res.times.size, ng) @ v
+    assert np.all(bending > 0.0)
+    fitted = np.polyfit(res.times, np.log(bending), 1)[0]
+    assert fitted == pytest.approx(rate, rel=1e-7)

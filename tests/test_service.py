@@ -260,6 +260,14 @@ def test_analyses_and_presets(tmp_path):
         assert modal["n_rigid_body_modes"] == ref.n_rigid_body_modes == 6
         ref_rc = modal_analysis(model, variant="rigid-connecting")
         assert rc["reduced"]["f_max_hz"] == pytest.approx(ref_rc.reduced.f_max_hz, rel=1e-12)
+        lin = client.post("/v1/linearize", json={"preset": "small", "variant": "rigid"}).json()
+        ref_lin = ropearm.linearize(
+            ropearm.Model(ropearm.preset("small"), variant="rigid"),
+            outputs=("group_bending", "group_bending_rate", "tip_position"),
+        )
+        np.testing.assert_allclose(lin["state_space"]["A"], ref_lin.A, rtol=1e-12, atol=1e-12)
+        assert lin["state_space"]["state_names"] == list(ref_lin.state_names)
+        assert lin["n_unstable"] == 4
         ref_st = stability_analysis(model)
         assert st["beta_imag"] == pytest.approx(2 * np.sqrt(2), rel=1e-12)
         assert st["predicted_dt_max_s"] == pytest.approx(ref_st.predicted_dt_max_s, rel=1e-12)

@@ -32,16 +32,36 @@ def test_imaginary_axis_bounds_from_the_tableau():
             assert amplification(tab, 1e-3j) > 1.0, name
 
 
-def test_predicted_bound(paper_model):
+def test_predicted_bound_calibration_check(paper_model):
+    """h_max = beta / (2 pi f_max) with beta from the tableau; and a calibration check, not a
+    prediction: f_max is 1217 Hz (elastic) and 223 Hz (rigid-connecting, (M_v, K_dv)) by
+    calibration (ropearm/calibration.py, reached to 1e-11), so the bounds are those of the
+    calibration targets to 1e-9: 3.699e-4 s (paper: 3.8e-4 s, 2.7 % above) and 2.019e-3 s
+    (paper: 2e-3 s)."""
+    beta = imaginary_axis_bound(tableau("rk4"))
     res = stability_analysis(paper_model, "rk4")
     f_max = modal_analysis(paper_model).f_max_hz
-    assert res.predicted_dt_max_s == pytest.approx(
-        2 * math.sqrt(2) / (2 * math.pi * f_max), rel=1e-12
-    )
-    assert res.predicted_dt_max_s == pytest.approx(3.7e-4, rel=1e-2)  # paper: 3.8e-4 s
+    assert res.beta_imag == beta and res.f_max_hz == f_max
+    assert res.predicted_dt_max_s == pytest.approx(beta / (2 * math.pi * f_max), rel=1e-12)
+    assert res.predicted_dt_max_s == pytest.approx(beta / (2 * math.pi * 1217.0), rel=1e-9)
     rc = stability_analysis(paper_model, "rk4", variant="rigid-connecting").summary()
+    assert rc["predicted_dt_max_s"] == pytest.approx(beta / (2 * math.pi * 223.0), rel=1e-9)
     assert rc["predicted_dt_max_s"] == pytest.approx(2e-3, rel=2e-2)  # paper: 2e-3 s
-    assert rc["reduced_predicted_dt_max_s"] > 5 * rc["predicted_dt_max_s"]
+
+
+def test_rigid_connecting_reduced_bound_prediction(paper_model):
+    """A prediction: the exactly constrained rigid-connecting system (group coordinates) has
+    f_max about 23 Hz (MODEL.md: the independent analysis; measured 22.81 Hz, within
+    0.5 Hz of it), so its RK4 bound is about 10 times the paper's 2e-3 s (measured
+    1.973e-2 s)."""
+    beta = imaginary_axis_bound(tableau("rk4"))
+    rc = stability_analysis(paper_model, "rk4", variant="rigid-connecting").summary()
+    f_red = modal_analysis(paper_model, variant="rigid-connecting").reduced.f_max_hz
+    assert rc["reduced_f_max_hz"] == f_red
+    assert f_red == pytest.approx(23.0, abs=0.5)
+    assert rc["reduced_predicted_dt_max_s"] == pytest.approx(
+        beta / (2 * math.pi * f_red), rel=1e-12
+    )
 
 
 def _softened(model, factor: float, scale_pretension: bool):
@@ -72,5 +92,10 @@ def test_softer_ropes_at_full_pretension_buckle(paper_model):
     the bending stiffness; the exact linearization (with the geometric stiffness the paper's
     K_v leaves out) has negative eigenvalues, the straight arm is no longer stable."""
     soft = _softened(paper_model, 1e-2, scale_pretension=False)
-    assert modal_analysis(soft).frequencies_hz[0] >= 0.0  # the paper's K_v cannot see it
+    # the paper's K_v cannot see it: it has no pretension term, so softening both ropes by
+    # 100 only scales its spectrum by 1 / 10 (measured to 2.8e-11) and keeps it positive
+    stiff, paper = modal_analysis(paper_model), modal_analysis(soft)
+    nz = stiff.n_zero_modes
+    assert nz == paper.n_zero_modes == 6
+    assert np.allclose(paper.frequencies_hz[nz:], stiff.frequencies_hz[nz:] / 10, rtol=1e-9)
     assert modal_analysis(soft, exact=True).frequencies_hz[0] < -10.0

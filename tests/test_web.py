@@ -44,7 +44,9 @@ from helpers_browser import (
     wait_http,
     wait_rendered,
 )
+from helpers_kinematics import body_poses as reference_body_poses
 from helpers_kinematics import rope_points as reference_rope_points
+from helpers_kinematics import tip_position as reference_tip_position
 from helpers_system import require_program
 from ropearm.web import kinematics as kin
 from ropearm.web.playback import PlaybackClock
@@ -132,21 +134,46 @@ def test_forward_kinematics_matches_the_compiled_outputs(small_model, small_resu
     )
 
 
+def _expected_segments(desc, x) -> np.ndarray:
+    """Division end points (S, 2, 3) at state ``x`` from the independent forward kinematics:
+    every rope in description order, division j of a rope joining its points j and j + 1."""
+    ends = []
+    for r in range(len(desc.driving_ropes)):
+        pts = reference_rope_points(desc, x, r)
+        ends.append(np.stack([pts[:-1], pts[1:]], axis=1))
+    return np.concatenate(ends)
+
+
+def _float32_atol(reference: np.ndarray) -> float:
+    """One float32 ulp of the largest coordinate: the rounding of the viewer's float32 arrays
+    (at most half an ulp of each value) and far below any geometric error (>= 1e-4 m)."""
+    return float(np.finfo(np.float32).eps * np.max(np.abs(reference)))
+
+
 def test_loaded_run_precomputes_every_frame(loaded, small_result):
+    """Every frame's rope divisions end at the contact points given by an independent forward
+    kinematics of that sample's state (tests/helpers_kinematics.py), the bodies' poses are the
+    state's, and the motor tension is each rope's first division."""
+    desc = small_result.model_description()
     geom = loaded.geometry
     f, s = loaded.n_frames, len(geom.segments)
     assert f == len(small_result.times)
     assert loaded.body_wxyz.shape == (f, geom.n_bodies, 4)
     assert loaded.segments.shape == (f, s, 2, 3) and loaded.segments.dtype == np.float32
     assert loaded.segment_rgb.shape == (f, s, 2, 3) and loaded.segment_rgb.dtype == np.uint8
+    for i, x in enumerate(small_result.states):
+        segs = _expected_segments(desc, x)
+        np.testing.assert_allclose(loaded.segments[i], segs, rtol=0, atol=_float32_atol(segs))
+        poses = reference_body_poses(desc, x)
+        origins = np.array([p for _, p in poses])
+        np.testing.assert_allclose(loaded.body_pos[i], origins, rtol=0, atol=_float32_atol(origins))
+        rot = kin.quat_to_matrix_batch(loaded.body_wxyz[i].astype(float))
+        np.testing.assert_allclose(rot, np.array([r for r, _ in poses]), rtol=0, atol=1e-6)
+        tip = reference_tip_position(desc, x)
+        np.testing.assert_allclose(loaded.ball_pos[i, -1], tip, rtol=0, atol=_float32_atol(tip))
     tension = small_result.output("tension")
-    np.testing.assert_allclose(loaded.motor_tension, tension[:, geom.first_division])
-    # division j of a rope joins its contact points j-1 and j
-    seg = loaded.segments[-1]
-    np.testing.assert_allclose(
-        seg[1:, 0][geom.segments[1:, 0] == geom.segments[:-1, 1]],
-        seg[:-1, 1][geom.segments[1:, 0] == geom.segments[:-1, 1]],
-    )
+    first = np.cumsum([0] + [len(r.points) - 1 for r in desc.driving_ropes])[:-1]
+    np.testing.assert_array_equal(loaded.motor_tension, tension[:, first])
     lo, hi = loaded.tension_range
     assert lo <= tension.min() + 1e-9 and hi >= tension.max() - 1e-9
     np.testing.assert_array_equal(colormap(np.array([0.0]), lo, hi)[0], (170, 170, 170))
@@ -157,31 +184,92 @@ def test_loaded_run_precomputes_every_frame(loaded, small_result):
     assert strided.n_frames <= 31 and strided.times[-1] == small_result.times[-1]
 
 
-def test_mode_shapes_and_their_frames(loaded):
-    from ropearm.web.modes import compute_modes, mode_frames, rest_configuration
+def _eigen_residual(stiff: np.ndarray, mass: np.ndarray, f_hz: float, phi: np.ndarray) -> float:
+    """|(K - w^2 M) phi| relative to (|K| + w^2 |M|) |phi|: an eigensolver's backward error,
+    about n eps = 4e-15 here; the shape of another frequency gives 1e-8 or more."""
+    w2 = (2.0 * np.pi * f_hz) ** 2
+    scale = (np.linalg.norm(stiff, 2) + w2 * np.linalg.norm(mass, 2)) * np.linalg.norm(phi)
+    return float(np.linalg.norm(stiff @ phi - w2 * (mass @ phi)) / scale)
 
-    modes = compute_modes(loaded.description)
+
+def test_mode_shapes_and_their_frames(loaded):
+    """The viewer's modes are the modal analysis's (frequencies, eigenvectors of (K, M)), and
+    a mode's animation frames are the independent forward kinematics of the modal analysis's
+    rest state displaced by amplitude x sin(phase) x shape."""
+    from ropearm.web.modes import compute_modes, mode_frames
+    from scipy.spatial.transform import Rotation
+
+    from ropearm.dynamics.symbolic import group_matrix
+    from ropearm.modal import modal_analysis
+    from ropearm.sim.state import initial_state
+
+    desc = loaded.description
+    model = ropearm.Model(desc)
+    modes = compute_modes(desc)
     elastic = [m for m in modes if m.variant == "elastic"]
     rigid = [m for m in modes if m.variant == "rigid-connecting"]
-    assert len(elastic) == 6 + 2 * loaded.geometry.n_links
+    ref = modal_analysis(model, variant="elastic")
+    ref_rigid = modal_analysis(model, variant="rigid-connecting")
+    assert len(elastic) == len(ref.frequencies_hz) == 6 + 2 * loaded.geometry.n_links
+    assert len(rigid) == len(ref_rigid.reduced.frequencies_hz)
     assert len(rigid) == 6 + 2 * len(loaded.geometry.group_sizes)
     assert sum(m.rigid_body for m in elastic) == 6
-    for m in modes:
-        if not m.rigid_body:
+    tmat = group_matrix(model.topology)
+    for found, res, to_full in ((elastic, ref, None), (rigid, ref_rigid.reduced, tmat)):
+        for m, f_hz, rb in zip(found, res.frequencies_hz, res.rigid_body, strict=True):
+            assert m.frequency_hz == pytest.approx(f_hz, rel=1e-12, abs=1e-9)
+            assert m.rigid_body == bool(rb)
+            if m.rigid_body:
+                continue
             assert m.frequency_hz > 0 and abs(m.participation.sum() - 1.0) < 1e-12
+            if to_full is None:  # an eigenvector of the elastic (K_v, M_v)
+                res_k = _eigen_residual(ref.stiffness_matrix, ref.mass_matrix, f_hz, m.shape)
+            else:  # constrained: T^T (K_dv - w^2 M_v) T phi_r = 0 with shape = T phi_r
+                phi_r = np.linalg.lstsq(to_full, m.shape, rcond=None)[0]
+                np.testing.assert_allclose(to_full @ phi_r, m.shape, atol=1e-12)
+                res_k = _eigen_residual(
+                    to_full.T @ ref_rigid.stiffness_matrix @ to_full,
+                    to_full.T @ ref_rigid.mass_matrix @ to_full,
+                    f_hz,
+                    phi_r,
+                )
+            assert res_k < 1e-12, (m.label, res_k)
     # rigid-connecting: every joint of a group moves alike
     m = next(m for m in rigid if not m.rigid_body)
     joints = m.shape[6:].reshape(-1, 2)
-    for g, links in enumerate(
-        np.split(np.arange(len(joints)), np.cumsum(loaded.geometry.group_sizes)[:-1])
-    ):
+    for links in np.split(np.arange(len(joints)), np.cumsum(loaded.geometry.group_sizes)[:-1]):
         np.testing.assert_allclose(joints[links], joints[links[0]][None].repeat(len(links), 0))
-        del g
-    frames = mode_frames(loaded.geometry, elastic[6], np.radians(3.0), n_frames=8)
-    assert frames.body_pos.shape == (8, loaded.geometry.n_bodies, 3)
-    rest = kin.forward_kinematics(loaded.geometry, rest_configuration(loaded.geometry.n_links))
-    np.testing.assert_allclose(frames.body_pos[0], rest[0][0], atol=1e-6)  # sin(0) = 0
-    assert np.max(np.abs(frames.body_pos[2] - rest[0][0])) > 1e-3
+
+    # frames: rest state of the modal analysis (+) a sin(2 pi k / K) phi, independent FK
+    mode, amplitude, n_frames = elastic[6], np.radians(3.0), 8
+    phi = ref.modes[:, 6]
+    arm = sum(lk.length_m for lk in desc.links)
+    phi = phi / np.max(np.abs(np.concatenate([phi[:3] / arm, phi[3:]])))  # largest rotation 1
+    phi = phi * np.sign(phi @ mode.shape)  # an eigenvector's sign is arbitrary
+    np.testing.assert_allclose(mode.shape, phi, rtol=0, atol=1e-9)
+    frames = mode_frames(loaded.geometry, mode, amplitude, n_frames=n_frames)
+    assert frames.body_pos.shape == (n_frames, loaded.geometry.n_bodies, 3)
+    top = model.topology
+    rest = initial_state(model)
+    r0 = Rotation.from_quat(rest[3:7], scalar_first=True)
+    moved = 0.0
+    for k in range(n_frames):
+        d = amplitude * np.sin(2.0 * np.pi * k / n_frames) * phi
+        x = rest.copy()
+        x[0:3] = rest[0:3] + r0.apply(d[0:3])  # platform-frame translation
+        x[3:7] = (r0 * Rotation.from_rotvec(d[3:6])).as_quat(scalar_first=True)
+        x[7 : top.nq] = rest[7 : top.nq] + d[6:]
+        poses = reference_body_poses(desc, x)
+        origins = np.array([p for _, p in poses])
+        np.testing.assert_allclose(frames.body_pos[k], origins, rtol=0, atol=_float32_atol(origins))
+        rot = kin.quat_to_matrix_batch(frames.body_wxyz[k].astype(float))
+        np.testing.assert_allclose(rot, np.array([r for r, _ in poses]), rtol=0, atol=1e-6)
+        segs = _expected_segments(desc, x)
+        np.testing.assert_allclose(frames.segments[k], segs, rtol=0, atol=_float32_atol(segs))
+        tip = reference_tip_position(desc, x)
+        np.testing.assert_allclose(frames.ball_pos[k, -1], tip, rtol=0, atol=_float32_atol(tip))
+        moved = max(moved, float(np.max(np.abs(tip - reference_tip_position(desc, rest)))))
+    assert moved > 1e-3  # 3 degrees of a bending mode move the tip by millimetres at least
 
 
 def test_playback_clock_loops_steps_and_measures_the_rate():
@@ -316,10 +404,17 @@ def test_cli_rejects_bad_arguments_by_name(run_file, tmp_path, capsys):
         assert code == 2 and "in use" in err and not png.exists()
 
 
-def test_cli_exports_png_gif_and_html(run_file, tmp_path, capsys):
+SCENE_REGION = (0.1, 0.15, 0.75, 0.95)  # of a CLI export: below the title, left of the bar
+
+
+def test_cli_exports_png_gif_and_html(run_file, small_result, tmp_path, capsys):
+    """``--time`` picks the picture of that moment (it differs from another moment's and is the
+    GIF's frame of that moment), and ``--fps`` sets the GIF's frame count and frame delay."""
     from PIL import Image
 
     png, gif, page = tmp_path / "frame.png", tmp_path / "play.gif", tmp_path / "play.html"
+    png0 = tmp_path / "start.png"
+    t_png, fps = 0.5, 8.0
     code, out, err = _view(
         [
             run_file,
@@ -330,28 +425,46 @@ def test_cli_exports_png_gif_and_html(run_file, tmp_path, capsys):
             "--export-html",
             page,
             "--time",
-            "0.5",
+            t_png,
             "--size",
             "640x480",
             "--fps",
-            "8",
+            fps,
         ],
         capsys,
     )
     assert code == 0, err
     assert str(png) in out and str(gif) in out and str(page) in out
+    code, _, err = _view(
+        [run_file, "--export-png", png0, "--time", 0.0, "--size", "640x480"], capsys
+    )
+    assert code == 0, err
     img = np.asarray(Image.open(png).convert("RGB"))
     assert img.shape == (480, 640, 3)
     scene = region(img, (0.1, 0.1, 0.75, 0.9))  # left of the colour bar
     assert np.mean(scene.min(axis=2) < 230) > 0.05  # platform, axes
     assert coloured_fraction(scene) * scene.shape[0] * scene.shape[1] > 60  # links, ropes, tip
+    # two moments, two pictures: the platform turns and the arm swings (6 % of the scene's
+    # pixels change between 0 and 0.5 s; the title with the time is outside the region)
+    start = np.asarray(Image.open(png0).convert("RGB"))
+    assert changed_fraction(region(img, SCENE_REGION), region(start, SCENE_REGION)) > 0.01
+    # the GIF plays the 1 s run at 8 frames per second: 1 + 8 frames, 125 ms apart (GIF
+    # delays are whole centiseconds: within 10 ms)
+    duration = float(small_result.times[-1] - small_result.times[0])
     with Image.open(gif) as g:
-        assert g.n_frames >= 5
-        g.seek(0)
-        first = np.asarray(g.convert("RGB"))
-        g.seek(g.n_frames - 1)
-        last = np.asarray(g.convert("RGB"))
-    assert changed_fraction(first, last) > 1e-3
+        assert g.n_frames == 1 + int(np.floor(duration * fps + 1e-9)) == 9
+        frames, delays = [], []
+        for k in range(g.n_frames):
+            g.seek(k)
+            delays.append(g.info["duration"])
+            frames.append(np.asarray(g.convert("RGB")))
+    assert all(abs(d - 1000.0 / fps) <= 10.0 for d in delays), delays
+    assert changed_fraction(frames[0], frames[-1]) > 1e-3
+    # the PNG at 0.5 s is the GIF's frame of 0.5 s (k = 0.5 s x fps = 4), not its neighbours
+    diff = [changed_fraction(region(f, SCENE_REGION), region(img, SCENE_REGION)) for f in frames]
+    k_png = round(t_png * fps)
+    assert int(np.argmin(diff)) == k_png, diff
+    assert diff[k_png] < 0.2 * min(diff[k_png - 1], diff[k_png + 1]), diff
     text = page.read_text()
     assert "__VISER_EMBED_DATA__" in text and len(text) > 100_000
     assert not re.search(r"<script[^>]+src=[\"']https?://", text)  # no external scripts

@@ -220,6 +220,38 @@ def cmd_fmu(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_linearize(args: argparse.Namespace) -> int:
+    fields: dict[str, Any] = {
+        **model_choice(args),
+        "variant": args.variant,
+        "formulation": args.formulation,
+        "rate_inputs": args.rate_inputs,
+        "reduce": args.reduce,
+    }
+    if args.outputs:
+        fields["outputs"] = [o.strip() for o in args.outputs.split(",") if o.strip()]
+    if args.out:
+        from ..linearize import FORMATS
+
+        if Path(args.out).suffix.lower() not in FORMATS:
+            raise ModelError("--out", f"must end in one of {list(FORMATS)}, got {args.out!r}")
+    outcome = run_job("linearize", fields, args)
+    ss = outcome.value
+    if args.out:
+        ss.save(args.out)
+    summary = {k: v for k, v in outcome.summary.items() if k != "state_space"}
+    summary["out"] = args.out
+    if args.json:
+        print_json(summary)
+    else:
+        for key in ("variant", "formulation", "n_states", "n_inputs", "n_outputs", "n_unstable"):
+            print(f"{key:26s} {summary[key]}")
+        print(f"{'max_real_eigenvalue_per_s':26s} {summary['max_real_eigenvalue_per_s']:.6g}")
+        if args.out:
+            print(f"{'written':26s} {args.out}")
+    return 0
+
+
 def cmd_report(args: argparse.Namespace) -> int:
     from ..report import write_report
 
@@ -324,6 +356,21 @@ def parser() -> argparse.ArgumentParser:
     )
     s.add_argument("-o", "--out", required=True, metavar="OUT.fmu")
     s.set_defaults(func=cmd_fmu)
+
+    s = sub.add_parser("linearize", help="exact linear state space (A, B, C, D), by AD")
+    model_args(s)
+    s.add_argument("--variant", default="elastic", choices=["elastic", "rigid-connecting", "rigid"])
+    s.add_argument("--formulation", choices=["reduced", "expansion"])
+    s.add_argument(
+        "--outputs",
+        help="comma-separated output names (default: group_bending,group_bending_rate,"
+        "tip_position)",
+    )
+    s.add_argument("--rate-inputs", default="tied", choices=["tied", "integrated", "separate"])
+    s.add_argument("--reduce", action="store_true", help="expansion: constraint manifold only")
+    s.add_argument("--out", metavar="SS.mat", help="save as .mat, .npz or .json")
+    s.add_argument("--json", action="store_true", help="print one JSON object")
+    s.set_defaults(func=cmd_linearize)
 
     for name, (_, text) in DELEGATED.items():
         sub.add_parser(name, help=f"{text} (see `ropearm {name} --help`)", add_help=False)

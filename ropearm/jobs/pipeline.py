@@ -32,6 +32,7 @@ from .specs import (
     FmuJob,
     Job,
     JobLimits,
+    LinearizeJob,
     ModalJob,
     SimulationJob,
     StabilityJob,
@@ -124,7 +125,7 @@ def model_options(job: Job) -> dict[str, Any]:
             "capstan": None,
             "jacobian": job.method == "implicit-midpoint",
         }
-    if isinstance(job, StepJob):
+    if isinstance(job, StepJob | LinearizeJob):
         return {
             "variant": job.variant,
             "formulation": job.formulation,
@@ -332,6 +333,8 @@ def label(job: Job) -> str:
         return f"{name}, {job.variant}, FMI {job.fmi}"
     if isinstance(job, StepJob):
         return f"{name}, automatic step of {job.variant} {job.method}"
+    if isinstance(job, LinearizeJob):
+        return f"{name}, linearization of {job.variant}"
     return f"{name}, {kind_of(job)} {job.variant}"
 
 
@@ -377,6 +380,8 @@ def execute(
         return _stability(job, model, limits)
     if isinstance(job, FmuJob):
         return _fmu(job, model, out, progress)
+    if isinstance(job, LinearizeJob):
+        return _linearize(job, model)
     if isinstance(job, StepJob):
         from ..stability import auto_step
 
@@ -463,6 +468,17 @@ def _fmu(job: FmuJob, model, out, progress) -> JobOutcome:
         progress=fmu_progress,
     )
     return JobOutcome("fmu", Path(path), fmu_summary(path))
+
+
+def _linearize(job: LinearizeJob, model) -> JobOutcome:
+    from ..linearize import available_outputs, linearize
+
+    known = available_outputs(model)
+    for i, name in enumerate(job.outputs):
+        if name not in known:
+            raise ModelError(f"outputs[{i}]", f"unknown output {name!r}; known: {known}")
+    ss = linearize(model, outputs=job.outputs, rate_inputs=job.rate_inputs, reduce=job.reduce)
+    return JobOutcome("linearize", ss, {**ss.summary(), "state_space": ss.to_dict()})
 
 
 def _run_sweep(job: SweepJob, out, progress, limits: JobLimits, options) -> JobOutcome:

@@ -18,7 +18,7 @@ Variant = Literal["elastic", "rigid-connecting", "rigid"]
 Formulation = Literal["reduced", "expansion"]
 ExplicitMethod = Literal["euler", "rk2", "rk3", "rk4"]
 SimulationMethod = Literal["euler", "rk2", "rk3", "rk4", "implicit-midpoint"]
-KINDS = ("simulation", "modal", "stability", "fmu", "sweep", "step")
+KINDS = ("simulation", "modal", "stability", "fmu", "sweep", "step", "linearize")
 
 
 class ModelChoice(BaseModel):
@@ -124,6 +124,28 @@ class StepJob(ModelChoice):
     method: SimulationMethod = "rk4"
 
 
+class LinearizeJob(ModelChoice):
+    """The exact linear state space (A, B, C, D) at the straight arm at rest (for
+    ``rigid``: every motor tension at its pretension), by automatic differentiation
+    (:func:`ropearm.linearize.linearize`; the platform attitude in three local
+    coordinates)."""
+
+    variant: Variant = "elastic"
+    formulation: Formulation | None = None
+    outputs: list[str] = Field(
+        default_factory=lambda: ["group_bending", "group_bending_rate", "tip_position"],
+        min_length=1,
+        max_length=64,
+        description="output blocks by name (ropearm.linearize.available_outputs)",
+    )
+    rate_inputs: Literal["tied", "integrated", "separate"] = Field(
+        "tied", description="how the reel-in rate inputs enter (docs/linearization.md)"
+    )
+    reduce: StrictBool = Field(
+        False, description="expansion formulation: restrict to the constraint manifold"
+    )
+
+
 class SweepJob(BaseModel):
     """A sweep: a base job, the parameters to vary and the figures to collect (docs/sweeps.md;
     validated in full by :func:`ropearm.sweep.load_spec`)."""
@@ -163,8 +185,9 @@ JOB_TYPES: dict[str, type[BaseModel]] = {
     "fmu": FmuJob,
     "sweep": SweepJob,
     "step": StepJob,
+    "linearize": LinearizeJob,
 }
-Job = SimulationJob | ModalJob | StabilityJob | FmuJob | SweepJob | StepJob
+Job = SimulationJob | ModalJob | StabilityJob | FmuJob | SweepJob | StepJob | LinearizeJob
 
 
 @dataclass(frozen=True)

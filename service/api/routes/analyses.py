@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from fastapi import APIRouter, Request
 
-from ropearm.jobs import ModalJob, StabilityJob
+from ropearm.jobs import LinearizeJob, ModalJob, StabilityJob
 
 from ...errors import codes
 from ...strict_json import StrictJSONRoute
@@ -28,4 +28,12 @@ async def modal(spec: ModalJob, request: Request):
 async def stability(spec: StabilityJob, request: Request):
     """The explicit Runge-Kutta step bound (paper Sec. 4); with ``measure`` also measured
     by bisection on simulations (which can take a while)."""
+    return await run_waited(context(request), spec, request)
+
+
+@router.post("/v1/linearize", responses=codes(429))
+async def linearize(spec: LinearizeJob, request: Request):
+    """The exact linear state space (A, B, C, D) at the straight arm at rest, with the names
+    and units of every state, input and output (``state_space``), by automatic
+    differentiation of the symbolic model (docs/linearization.md)."""
     return await run_waited(context(request), spec, request)
