@@ -357,3 +357,17 @@ def test_cli_writes_the_state_space_of_the_library(tmp_path):
         capture_output=True, text=True, timeout=300,
     )  # fmt: skip
     assert bad.returncode == 2 and "outputs[0]: unknown output 'nope'" in bad.stderr
+
+
+def test_the_viewer_download_is_the_library_state_space():
+    """The Modes tab's "Download state space" file holds ``ropearm.linearize``'s matrices."""
+    import json
+
+    from ropearm.web.modes_tab import state_space_file
+
+    desc = ropearm.preset("small")
+    got = json.loads(state_space_file(desc, "rigid", ".json"))
+    ref = linearize(ropearm.Model(desc, variant="rigid"))
+    np.testing.assert_allclose(got["A"], ref.A, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(got["B"], ref.B, rtol=1e-12, atol=1e-12)
+    assert got["input_names"] == list(ref.input_names)

@@ -30,6 +30,23 @@ def mode_info(m: modes_mod.Mode) -> str:
     )
 
 
+SS_FORMATS = (".mat", ".npz", ".json")
+
+
+def state_space_file(description: Any, variant: str, suffix: str) -> bytes:
+    """The linearization (:func:`ropearm.linearize`) of ``description`` as ``variant`` at the
+    straight arm at rest, as the bytes of a ``suffix`` file (.mat, .npz or .json)."""
+    import tempfile
+    from pathlib import Path
+
+    import ropearm
+
+    ss = ropearm.linearize(ropearm.Model(description, variant=variant))
+    with tempfile.TemporaryDirectory() as tmp:
+        path = ss.save(Path(tmp) / f"state_space{suffix}")
+        return path.read_bytes()
+
+
 class ModesTab:
     """The widgets of the Modes tab, the selected mode and its animation phase."""
 
@@ -54,6 +71,17 @@ class ModesTab:
             self.ghost = gui.add_checkbox("Ghost of the rest shape", initial_value=True)
             self.ghost.on_update(lambda _e: self._apply_ghost())
             self.info = gui.add_markdown("")
+            gui.add_markdown(
+                "**State space** (A, B, C, D at the straight arm at rest, exact, with the "
+                "names and units of every state, input and output)"
+            )
+            self.ss_variant = gui.add_dropdown(
+                "Variant", ("elastic", "rigid-connecting", "rigid"), initial_value="elastic"
+            )
+            self.ss_format = gui.add_dropdown("Format", SS_FORMATS, initial_value=".mat")
+            button = gui.add_button("Download state space", icon="download")
+            button.on_click(lambda _e: self._download_state_space())
+            self.ss_status = gui.add_markdown("")
 
     # ------------------------------------------------------------------ from the session
     def model_loaded(self, run: LoadedRun) -> None:
@@ -63,6 +91,21 @@ class ModesTab:
         self.dropdown.options = ("(computing)",)
         fut = run.modes()
         fut.add_done_callback(lambda f: self._modes_ready(run, f))
+
+    def _download_state_space(self) -> None:
+        run = self.host.run
+        if run is None:
+            return
+        variant, suffix = str(self.ss_variant.value), str(self.ss_format.value)
+        self.ss_status.content = f"Linearizing the {variant} model ..."
+        try:
+            data = state_space_file(run.description, variant, suffix)
+        except Exception as exc:  # shown in the GUI, never raised into Viser
+            self.ss_status.content = f"State space failed: {html.escape(str(exc))}"
+            return
+        name = f"{run.description.name}-{variant}-state-space{suffix}"
+        self.host.client.send_file_download(name, data, save_immediately=True)
+        self.ss_status.content = f"State space: {name}, {len(data) / 1e3:.0f} kB"
 
     @property
     def animating(self) -> bool:
