@@ -109,7 +109,8 @@ def test_friction_never_adds_energy_small(small_capstan_model):
     the mechanical energy (kinetic + elastic) changes by the work of friction, dE/dt = P =
     v^T (Q_capstan - Q_frictionless) (the rope forces' difference, M(q) times the
     difference of the accelerations with and without friction), and P <= 0 at every
-    sample: friction only takes energy out.
+    sample: friction only takes energy out (measured: 0 at the straight start, below
+    -6e-8 W after it).
 
     The balance E(t) - E(0) = int P dt (trapezoid on the samples) holds within the RK4
     energy error of the same run without friction (measured 6.4e-10 J) plus the

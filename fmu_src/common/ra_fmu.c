@@ -351,14 +351,16 @@ RaStatus ra_do_step(RaFmu* m, double t, double h) {
   if (m->method == 1) {
     long stats[2] = {0, 0};
     status = ropearm_integrate_implicit(m->p, m->d, m->x, t0, step, 1, n, m->sig, RA_SIG_LEN,
-                                        RA_NROPES, 1e-10, 1e-10, 8, m->energy_limit, m->out_t,
-                                        m->out_x, m->out_y, &done, &t_stop, stats);
+                                        RA_NROPES, NULL, 0, NULL, 1e-10, 1e-10, 8,
+                                        m->energy_limit, m->out_t, m->out_x, m->out_y, NULL,
+                                        &done, &t_stop, stats);
   } else
 #endif
   {
     status = ropearm_integrate(m->p, m->d, m->x, t0, step, 1, n, m->sig, RA_SIG_LEN,
-                               RA_NROPES, 4, RA_RK4_A, RA_RK4_B, RA_RK4_C, m->energy_limit,
-                               m->out_t, m->out_x, m->out_y, &done, &t_stop);
+                               RA_NROPES, NULL, 0, NULL, 4, RA_RK4_A, RA_RK4_B, RA_RK4_C,
+                               m->energy_limit, m->out_t, m->out_x, m->out_y, NULL, &done,
+                               &t_stop);
   }
   if (status != RA_LOOP_OK || done != 1) {
     memcpy(m->x, x_before, sizeof x_before);

@@ -60,46 +60,68 @@ def run_job(kind: str, fields: dict[str, Any], args: argparse.Namespace, **kwarg
 
 
 STAGE_LABELS = {"build": "building", "simulate": "simulating", "fmu": "building FMU"}
-EXAMPLE_DEFAULTS = {  # Numerical Examples of the paper (MODEL.md section 6)
-    1: {"variant": "elastic", "dt": 3e-4, "t_end": 1.0},
-    2: {"variant": "rigid", "dt": 0.1, "t_end": 100.0},
-}
 
 
 def simulation_fields(args: argparse.Namespace) -> dict[str, Any]:
-    """The simulation job of ``ropearm simulate``'s options (an example's defaults first)."""
-    if args.example not in (None, 1, 2):
-        raise ModelError("--example", f"must be 1 or 2, got {args.example}")
-    defaults = EXAMPLE_DEFAULTS[args.example or 1]
+    """The simulation job of ``ropearm simulate``'s options (an example's defaults under
+    the options given)."""
+    from ..examples import example_fields
+
     fields: dict[str, Any] = {
         **model_choice(args),
-        "variant": args.variant or defaults["variant"],
+        "variant": args.variant,
         "formulation": args.formulation,
         "method": args.method,
-        "dt": args.dt if args.dt is not None else defaults["dt"],
-        "t_end": args.t_end if args.t_end is not None else defaults["t_end"],
+        "dt": args.dt,
+        "t_end": args.t_end,
         "decimation": args.decimation,
     }
     if args.initial_state:
         fields["initial_state"] = _load_json(args.initial_state, "--initial-state")
     if args.inputs:
         fields["inputs"] = _load_json(args.inputs, "--inputs")
-    return fields
+    if args.controller:
+        law = _load_json(args.controller, "--controller")
+        fields["inputs"] = {**fields.get("inputs", {}), "feedback": law}
+    description = None
+    if args.example == "2" and "inputs" not in fields:
+        from .. import jobs
+
+        description = jobs.description_of(jobs.parse("simulation", model_choice(args)))
+    return example_fields(args.example or "1", description, fields)
 
 
 def cmd_simulate(args: argparse.Namespace) -> int:
+    from .. import examples
+
     outcome = run_job("simulation", simulation_fields(args), args)
     result = outcome.value
     if args.out:
         result.save(args.out)
     if args.csv:
         result.to_csv(args.csv)
-    summary = outcome.summary
+    summary = dict(outcome.summary)
+    open_loop = args.example == "2-open-loop"
+    if args.example in ("2", "2-open-loop"):
+        summary["final_max_group_bending_rad"] = examples.final_max_group_bending(result)
+    if open_loop:
+        from .. import jobs
+
+        job = jobs.parse("simulation", simulation_fields(args))
+        summary.update(examples.open_loop_growth(jobs.build_model(job), result))
     if args.json:
         print_json(summary)
     else:
         for key, value in summary.items():
             print(f"{key:32s} {value}")
+    if open_loop:  # it diverges by design: the growth rate is the result
+        print(
+            "ropearm simulate: Example 2 as the paper states it (constant motor tensions) "
+            f"buckles: growth rate {summary['growth_rate_measured_per_s']:.4g} 1/s measured, "
+            f"{summary['growth_rate_predicted_per_s']:.4g} 1/s from the linearization",
+            file=sys.stderr,
+        )
+        return 0
     if not outcome.ok:
         print(f"ropearm simulate: {outcome.message}", file=sys.stderr)
         return 3
@@ -284,10 +306,12 @@ def parser() -> argparse.ArgumentParser:
     model_args(s)
     s.add_argument(
         "--example",
-        type=int,
-        choices=[1, 2],
-        help="1: Numerical Example 1 (elastic, 1 s, dt 3e-4 s; the default); "
-        "2: Numerical Example 2 (rigid, motor tensions T0, 100 s, dt 0.1 s)",
+        choices=["1", "2", "2-open-loop"],
+        help="1: Numerical Example 1 (elastic, 1 s, dt 3e-4 s; the default); 2: Numerical "
+        "Example 2, the benchmark (rigid, motor tensions T0 + an LQR feedback of the group "
+        "bending, 100 s, dt 0.1 s); 2-open-loop: Example 2 as the paper states it "
+        "(constant tensions T0: the arm buckles; prints the growth rate measured and "
+        "predicted)",
     )
     s.add_argument(
         "--variant",
@@ -304,9 +328,16 @@ def parser() -> argparse.ArgumentParser:
     s.add_argument(
         "--method", default="rk4", help="euler, rk2, rk3, rk4 (default) or implicit-midpoint"
     )
-    s.add_argument("--decimation", type=int, default=10, help="keep every N-th step (10)")
+    s.add_argument(
+        "--decimation", type=int, help="keep every N-th step (10; 1 for the examples 2)"
+    )
     s.add_argument("--initial-state", metavar="FILE.json", help="initial state fields")
     s.add_argument("--inputs", metavar="FILE.json", help="input signals (drive laws, wrenches)")
+    s.add_argument(
+        "--controller",
+        metavar="LAW.json",
+        help="a feedback law (the inputs' 'feedback' entry: sensors, gain, period_s, ...)",
+    )
     s.add_argument("--out", metavar="RUN.npz", help="save the result (.npz with metadata)")
     s.add_argument("--csv", metavar="RUN.csv", help="export the result as CSV")
     s.add_argument("--json", action="store_true", help="print one JSON object")

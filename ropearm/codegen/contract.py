@@ -93,6 +93,7 @@ class LoopContract:
     status: dict[int, Code]  # code -> entry of RaLoopStatus
     signal_kinds: dict[str, Code]  # "constant", "ramp", ... -> entry of RaSignalKind
     n_wrench: int  # wrench input channels after the ropes'
+    fb_header: int  # values of a feedback block before its matrices (n_y, period_s)
 
     def optional(self, condition: str) -> set[str]:
         """The functions declared only under ``#ifdef condition``."""
@@ -211,6 +212,7 @@ def parse_loop_header(text: str) -> LoopContract:
         status={c.value: c for c in status.values()},
         signal_kinds={n.removeprefix(SIGNAL_PREFIX).lower(): c for n, c in kinds.items()},
         n_wrench=parse_define(text, "RA_LOOP_N_WRENCH"),
+        fb_header=parse_define(text, "RA_LOOP_FB_HEADER"),
     )
 
 
@@ -226,3 +228,5 @@ STATUS_TEXT: dict[int, str] = {code: c.text for code, c in LOOP.status.items()}
 SIGNAL_KINDS: dict[str, int] = {name: c.value for name, c in LOOP.signal_kinds.items()}
 #: wrench input channels after the ropes' (platform force, torque; tip force, torque)
 N_WRENCH: int = LOOP.n_wrench
+#: values of a feedback block before S, K, y_op, lo, hi (n_y, period_s; see the header)
+FB_HEADER: int = LOOP.fb_header

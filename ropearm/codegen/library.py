@@ -79,18 +79,32 @@ class CompiledLibrary:
         )
         return out
 
-    def _run(self, fn, n_out: int, before: list, after: list):
-        """Call a C loop ``fn(*before, out_t, out_x, out_y, &n_done, &t_stop, *after)`` and
-        return (status, n_done, t_stop, t, X, Y) trimmed to the samples written."""
+    def _run(self, fn, n_out: int, n_ropes: int, before: list, after: list, drive: list | None):
+        """Call a C loop ``fn(*before, out_t, out_x, out_y, out_drive, &n_done, &t_stop,
+        *after)`` and return (status, n_done, t_stop, t, X, Y) trimmed to the samples
+        written; the drive commands (n_done x n_ropes) are appended to ``drive`` if given."""
         out_t = np.empty(n_out)
         out_x = np.empty((n_out, self.nx))
         out_y = np.empty((n_out, self.ny))
+        out_u = np.empty((n_out, n_ropes)) if drive is not None else None
         n_done = ctypes.c_long(0)
         t_stop = ctypes.c_double(0.0)
-        status = fn(*before, _ptr(out_t), _ptr(out_x), _ptr(out_y), ctypes.byref(n_done),
+        status = fn(*before, _ptr(out_t), _ptr(out_x), _ptr(out_y),
+                    _ptr(out_u) if out_u is not None else None, ctypes.byref(n_done),
                     ctypes.byref(t_stop), *after)  # fmt: skip
         k = n_done.value
+        if drive is not None:
+            drive.append(out_u[:k])
         return status, k, t_stop.value, out_t[:k], out_x[:k], out_y[:k]
+
+    @staticmethod
+    def _feedback(fb: np.ndarray | None, fb_state: np.ndarray | None) -> list:
+        """The (fb, fb_len, fb_state) arguments: NULL, 0, NULL without a feedback block."""
+        if fb is None or fb.size == 0:
+            return [None, 0, None]
+        if fb_state is None or fb_state.dtype != np.float64 or not fb_state.flags.c_contiguous:
+            raise ValueError("fb_state: a contiguous float64 array is required with feedback")
+        return [_ptr(fb), fb.size, _ptr(fb_state)]
 
     def integrate_implicit(
         self,
@@ -108,16 +122,21 @@ class CompiledLibrary:
         max_iter: int,
         energy_limit: float,
         stats: np.ndarray,
+        fb: np.ndarray | None = None,
+        fb_state: np.ndarray | None = None,
+        drive: list | None = None,
     ):
         """Implicit midpoint steps in C; like :meth:`integrate`. ``stats`` (int64, 2) gets
         the Newton iterations and Jacobian refreshes added."""
         table = _f64(table)
+        fb = None if fb is None else _f64(fb)
         before = [_ptr(p), _ptr(d), _ptr(x), float(t0), float(dt), int(n_out), int(decim),
-                  _ptr(table), table.size, n_ropes, float(rtol), float(atol), int(max_iter),
-                  float(energy_limit)]  # fmt: skip
+                  _ptr(table), table.size, n_ropes, *self._feedback(fb, fb_state), float(rtol),
+                  float(atol), int(max_iter), float(energy_limit)]  # fmt: skip
         return self._run(
-            self._lib.ropearm_integrate_implicit, n_out, before, [stats.ctypes.data_as(_L)]
-        )
+            self._lib.ropearm_integrate_implicit, n_out, n_ropes, before,
+            [stats.ctypes.data_as(_L)], drive,
+        )  # fmt: skip
 
     def repeat_ode(self, x, u, p, d, n: int) -> None:
         """Evaluate the right-hand side ``n`` times in C (benchmarks)."""
@@ -160,12 +179,19 @@ class CompiledLibrary:
         n_ropes: int,
         tableau,
         energy_limit: float,
+        fb: np.ndarray | None = None,
+        fb_state: np.ndarray | None = None,
+        drive: list | None = None,
     ):
         """Run ``n_out * decim`` steps in C. Returns (status, n_done, t_stop, t, X, Y); ``x``
-        (float64, contiguous) is updated in place to the last state."""
+        (float64, contiguous) is updated in place to the last state. ``fb``: a feedback block
+        (layout: ``csrc/ropearm_loop.h``; None: open loop) with its state ``fb_state``
+        (float64, 1 + n_ropes + n_x, zeros at the start of a run, updated in place); the drive
+        command of every sample (n_done x n_ropes: m or N) is appended to ``drive`` if given."""
         a, b, c = (_f64(v) for v in tableau)
         table = _f64(table)
+        fb = None if fb is None else _f64(fb)
         before = [_ptr(p), _ptr(d), _ptr(x), float(t0), float(dt), int(n_out), int(decim),
-                  _ptr(table), table.size, n_ropes, b.size, _ptr(a), _ptr(b), _ptr(c),
-                  float(energy_limit)]  # fmt: skip
-        return self._run(self._lib.ropearm_integrate, n_out, before, [])
+                  _ptr(table), table.size, n_ropes, *self._feedback(fb, fb_state), b.size,
+                  _ptr(a), _ptr(b), _ptr(c), float(energy_limit)]  # fmt: skip
+        return self._run(self._lib.ropearm_integrate, n_out, n_ropes, before, [], drive)

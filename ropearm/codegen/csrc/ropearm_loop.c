@@ -87,6 +87,113 @@ static void inputs_at(const double* sig, const long* offsets, long n_ropes, doub
     u[2 * n_ropes + c] = sig_eval(sig + offsets[n_ropes + c], t, &rate);
 }
 
+/* ---------------------------------------------------------------- feedback law */
+/*
+ * The feedback block (layout: ropearm_loop.h) read in place, and its state
+ * [k_next, held command (n_ropes), last state derivative (n_x)] kept by the caller between
+ * calls. Without a block (fb_len == 0) nothing here runs: one test per stage.
+ */
+typedef struct {
+  int on;         /* a block was given */
+  long ny;        /* sensor values */
+  double period;  /* s; 0: continuous */
+  const double *S, *K, *yop, *lo, *hi;
+  double* k_next; /* next sample index (digital) */
+  double* held;   /* held drive command (digital) */
+  double* xdot;   /* the last evaluated state derivative (continuous: the rate term) */
+  double* y;      /* work: S x, then S xdot (n_y each) */
+} ra_fb;
+
+/* 0 on success, RA_LOOP_BADSIGNAL for a malformed block, RA_LOOP_NOMEM. */
+static int fb_setup(const double* fb, long fb_len, double* fb_state, long n_ropes, int nx,
+                    ra_fb* F) {
+  memset(F, 0, sizeof *F);
+  if (fb_len == 0) return RA_LOOP_OK;
+  if (!fb || !fb_state || fb_len < RA_LOOP_FB_HEADER) return RA_LOOP_BADSIGNAL;
+  long ny = (long)fb[0];
+  if (!(fb[0] >= 0.0) || (double)ny != fb[0] || !(fb[1] >= 0.0) || !isfinite(fb[1]))
+    return RA_LOOP_BADSIGNAL;
+  if (fb_len != RA_LOOP_FB_HEADER + ny * nx + n_ropes * ny + ny + 2 * n_ropes)
+    return RA_LOOP_BADSIGNAL;
+  F->y = (double*)malloc(sizeof(double) * (size_t)(2 * ny + 1));
+  if (!F->y) return RA_LOOP_NOMEM;
+  F->on = 1;
+  F->ny = ny;
+  F->period = fb[1];
+  F->S = fb + RA_LOOP_FB_HEADER;
+  F->K = F->S + ny * nx;
+  F->yop = F->K + n_ropes * ny;
+  F->lo = F->yop + ny;
+  F->hi = F->lo + n_ropes;
+  F->k_next = fb_state;
+  F->held = fb_state + 1;
+  F->xdot = fb_state + 1 + n_ropes;
+  return RA_LOOP_OK;
+}
+
+static void fb_free(ra_fb* F) { free(F->y); }
+
+/*
+ * The law on the drive channels of u (u holds the feedforward: drive and its rate):
+ * drive = clamp(u_ff - K (S x - y_op), lo, hi); rate = u_ff_rate - K S xdot with xdot the
+ * last evaluated derivative (zeros at a digital sample), 0 where clamped.
+ */
+static void fb_law(const ra_fb* F, long n_ropes, int nx, const double* x, double* u) {
+  const long ny = F->ny;
+  double* y = F->y;
+  double* yd = F->y + ny;
+  for (long i = 0; i < ny; ++i) {
+    const double* s = F->S + i * nx;
+    double acc = 0.0, accd = 0.0;
+    for (int j = 0; j < nx; ++j) {
+      acc += s[j] * x[j];
+      accd += s[j] * F->xdot[j];
+    }
+    y[i] = acc - F->yop[i];
+    yd[i] = accd;
+  }
+  for (long r = 0; r < n_ropes; ++r) {
+    const double* k = F->K + r * ny;
+    double c = u[r], rate = u[n_ropes + r];
+    for (long i = 0; i < ny; ++i) {
+      c -= k[i] * y[i];
+      rate -= k[i] * yd[i];
+    }
+    if (c < F->lo[r]) { c = F->lo[r]; rate = 0.0; }
+    if (c > F->hi[r]) { c = F->hi[r]; rate = 0.0; }
+    u[r] = c;
+    u[n_ropes + r] = rate;
+  }
+}
+
+/* Digital law: sample at t if t has reached k_next * period (u: the feedforward at t). */
+static void fb_sample(const ra_fb* F, long n_ropes, int nx, double t, const double* x,
+                      double* u) {
+  if (t < (*F->k_next - 1e-6) * F->period) return;
+  memset(F->xdot, 0, sizeof(double) * (size_t)nx); /* no rate term in the held command */
+  fb_law(F, n_ropes, nx, x, u);
+  memcpy(F->held, u, sizeof(double) * (size_t)n_ropes);
+  *F->k_next = floor(t / F->period + 1e-6) + 1.0;
+}
+
+/*
+ * The drive channels of u (holding the feedforward at the stage time) at stage state x:
+ * the continuous law, or the held command with rate 0.
+ */
+static void fb_apply(const ra_fb* F, long n_ropes, int nx, const double* x, double* u) {
+  if (F->period > 0.0) {
+    memcpy(u, F->held, sizeof(double) * (size_t)n_ropes);
+    memset(u + n_ropes, 0, sizeof(double) * (size_t)n_ropes);
+  } else {
+    fb_law(F, n_ropes, nx, x, u);
+  }
+}
+
+/* after a right-hand side evaluation: keep xdot for the next stage's rate term */
+static void fb_keep(const ra_fb* F, int nx, const double* xdot) {
+  if (F->on && F->period == 0.0) memcpy(F->xdot, xdot, sizeof(double) * (size_t)nx);
+}
+
 /* ---------------------------------------------------------------- generated calls */
 typedef struct {
   const casadi_real** arg;
@@ -196,21 +303,28 @@ static void normalise_quaternion(double* x) {
 }
 
 /*
- * Write output sample s (time t, state x, its outputs) and check the total energy against
- * energy_limit. The outputs' layout ends with kinetic, spring and rope energy followed by
- * linear momentum, angular momentum and the centre of mass (3 each): see output_layout.
+ * Write output sample s (time t, state x, its outputs, the drive command) and check the total
+ * energy against energy_limit. The outputs' layout ends with kinetic, spring and rope energy
+ * followed by linear momentum, angular momentum and the centre of mass (3 each): see
+ * output_layout. With a digital law a sample due at t is taken here (from x).
  */
 static int record_sample(ra_work* wk, const double* sig, const long* off, long n_ropes,
-                         const double* x, const double* p, const double* d, double* u,
-                         double t, long s, double energy_limit, double* out_t, double* out_x,
-                         double* out_y, long* n_done, double* t_stop) {
+                         const ra_fb* F, const double* x, const double* p, const double* d,
+                         double* u, double t, long s, double energy_limit, double* out_t,
+                         double* out_x, double* out_y, double* out_drive, long* n_done,
+                         double* t_stop) {
   const int nx = ropearm_n_x(), ny = ropearm_n_y();
   const int i_ke = ny - 12;
   inputs_at(sig, off, n_ropes, t, u);
+  if (F->on) {
+    if (F->period > 0.0) fb_sample(F, n_ropes, nx, t, x, u);
+    fb_apply(F, n_ropes, nx, x, u);
+  }
   double* y = out_y + s * ny;
   call4(ropearm_outputs, wk, x, u, p, d, y);
   out_t[s] = t;
   memcpy(out_x + s * nx, x, sizeof(double) * (size_t)nx);
+  if (out_drive) memcpy(out_drive + s * n_ropes, u, sizeof(double) * (size_t)n_ropes);
   *n_done = s + 1;
   *t_stop = t;
   double energy = y[i_ke] + y[i_ke + 1] + y[i_ke + 2];
@@ -228,8 +342,9 @@ static int record_sample(ra_work* wk, const double* sig, const long* off, long n
  */
 int ropearm_integrate(const double* p, const double* d, double* x, double t0, double dt,
                       long n_out, long decim, const double* sig, long sig_len, long n_ropes,
-                      int stages, const double* a, const double* b, const double* c,
-                      double energy_limit, double* out_t, double* out_x, double* out_y,
+                      const double* fb, long fb_len, double* fb_state, int stages,
+                      const double* a, const double* b, const double* c, double energy_limit,
+                      double* out_t, double* out_x, double* out_y, double* out_drive,
                       long* n_done, double* t_stop) {
   const int nx = ropearm_n_x(), nu = ropearm_n_u();
   int status = RA_LOOP_OK;
@@ -240,9 +355,15 @@ int ropearm_integrate(const double* p, const double* d, double* x, double t0, do
   double* xs = (double*)malloc(sizeof(double) * (size_t)nx);
   double* u = (double*)malloc(sizeof(double) * (size_t)nu);
   ra_work wk;
+  ra_fb F;
   int wk_bad = work_alloc(&wk);
+  int fb_bad = fb_setup(fb, fb_len, fb_state, n_ropes, nx, &F);
   if (!off || !k || !xs || !u || wk_bad) {
     status = RA_LOOP_NOMEM;
+    goto done;
+  }
+  if (fb_bad) {
+    status = fb_bad;
     goto done;
   }
   if (sig_index(sig, sig_len, n_ropes + RA_LOOP_N_WRENCH, off)) {
@@ -253,6 +374,10 @@ int ropearm_integrate(const double* p, const double* d, double* x, double t0, do
   for (long s = 0; s < n_out; ++s) {
     for (long m = 0; m < decim; ++m, ++step) {
       double t = t0 + (double)step * dt;
+      if (F.on && F.period > 0.0) {
+        inputs_at(sig, off, n_ropes, t, u);
+        fb_sample(&F, n_ropes, nx, t, x, u);
+      }
       for (int i = 0; i < stages; ++i) {
         for (int j = 0; j < nx; ++j) {
           double acc = x[j];
@@ -260,7 +385,9 @@ int ropearm_integrate(const double* p, const double* d, double* x, double t0, do
           xs[j] = acc;
         }
         inputs_at(sig, off, n_ropes, t + c[i] * dt, u);
+        if (F.on) fb_apply(&F, n_ropes, nx, xs, u);
         call4(ropearm_ode, &wk, xs, u, p, d, k + i * nx);
+        fb_keep(&F, nx, k + i * nx);
       }
       for (int j = 0; j < nx; ++j) {
         double acc = 0.0;
@@ -276,12 +403,13 @@ int ropearm_integrate(const double* p, const double* d, double* x, double t0, do
         }
       }
     }
-    status = record_sample(&wk, sig, off, n_ropes, x, p, d, u, t0 + (double)step * dt, s,
-                           energy_limit, out_t, out_x, out_y, n_done, t_stop);
+    status = record_sample(&wk, sig, off, n_ropes, &F, x, p, d, u, t0 + (double)step * dt, s,
+                           energy_limit, out_t, out_x, out_y, out_drive, n_done, t_stop);
     if (status != RA_LOOP_OK) goto done;
   }
 done:
   work_free(&wk);
+  fb_free(&F);
   free(off);
   free(k);
   free(xs);
@@ -381,9 +509,11 @@ static int newton_matrix(ra_work* wk, const double* x, const double* u, const do
  */
 int ropearm_integrate_implicit(const double* p, const double* d, double* x, double t0,
                                double dt, long n_out, long decim, const double* sig,
-                               long sig_len, long n_ropes, double rtol, double atol,
-                               int max_iter, double energy_limit, double* out_t, double* out_x,
-                               double* out_y, long* n_done, double* t_stop, long* stats) {
+                               long sig_len, long n_ropes, const double* fb, long fb_len,
+                               double* fb_state, double rtol, double atol, int max_iter,
+                               double energy_limit, double* out_t, double* out_x,
+                               double* out_y, double* out_drive, long* n_done, double* t_stop,
+                               long* stats) {
   const int nx = ropearm_n_x(), nu = ropearm_n_u();
   int status = RA_LOOP_OK;
   *n_done = 0;
@@ -392,11 +522,15 @@ int ropearm_integrate_implicit(const double* p, const double* d, double* x, doub
   double* lu = (double*)malloc(sizeof(double) * (size_t)nx * (size_t)nx);
   int* piv = (int*)malloc(sizeof(int) * (size_t)nx);
   double* y = (double*)malloc(sizeof(double) * (size_t)nx * 5);
-  double* u = (double*)malloc(sizeof(double) * (size_t)nu);
+  double* u = (double*)malloc(sizeof(double) * (size_t)nu * 2);
+  double* uff = u + nu;
   ra_work wk;
+  ra_fb F;
   int wk_bad = work_alloc(&wk);
+  int fb_bad = fb_setup(fb, fb_len, fb_state, n_ropes, nx, &F);
   int have_lu = 0;
   if (!off || !lu || !piv || !y || !u || wk_bad) { status = RA_LOOP_NOMEM; goto done; }
+  if (fb_bad) { status = fb_bad; goto done; }
   if (sig_index(sig, sig_len, n_ropes + RA_LOOP_N_WRENCH, off)) {
     status = RA_LOOP_BADSIGNAL;
     goto done;
@@ -409,7 +543,15 @@ int ropearm_integrate_implicit(const double* p, const double* d, double* x, doub
   for (long s = 0; s < n_out; ++s) {
     for (long m = 0; m < decim; ++m, ++step) {
       double t = t0 + (double)step * dt;
+      if (F.on && F.period > 0.0) {
+        inputs_at(sig, off, n_ropes, t, u);
+        fb_sample(&F, n_ropes, nx, t, x, u);
+      }
       inputs_at(sig, off, n_ropes, t + 0.5 * dt, u);
+      if (F.on) {
+        memcpy(uff, u, sizeof(double) * (size_t)nu);
+        fb_apply(&F, n_ropes, nx, x, u); /* the law at the start: for the first matrix */
+      }
       /* start from the last state: one exact-Jacobian step solves a linear problem */
       memcpy(y, x, sizeof(double) * (size_t)nx);
       int converged = 0;
@@ -426,7 +568,12 @@ int ropearm_integrate_implicit(const double* p, const double* d, double* x, doub
         double prev = HUGE_VAL;
         for (int it = 0; it < max_iter; ++it) {
           for (int j = 0; j < nx; ++j) mid[j] = 0.5 * (x[j] + y[j]);
+          if (F.on) {
+            memcpy(u, uff, sizeof(double) * (size_t)nu);
+            fb_apply(&F, n_ropes, nx, mid, u);
+          }
           call4(ropearm_ode, &wk, mid, u, p, d, f);
+          fb_keep(&F, nx, f);
           for (int j = 0; j < nx; ++j) r[j] = -(y[j] - x[j] - dt * f[j]);
           lu_solve(lu, piv, nx, r);
           double worst = 0.0;
@@ -448,8 +595,8 @@ int ropearm_integrate_implicit(const double* p, const double* d, double* x, doub
         if (!isfinite(x[j])) { status = RA_LOOP_NONFINITE; goto fail; }
       }
     }
-    status = record_sample(&wk, sig, off, n_ropes, x, p, d, u, t0 + (double)step * dt, s,
-                           energy_limit, out_t, out_x, out_y, n_done, t_stop);
+    status = record_sample(&wk, sig, off, n_ropes, &F, x, p, d, u, t0 + (double)step * dt, s,
+                           energy_limit, out_t, out_x, out_y, out_drive, n_done, t_stop);
     if (status != RA_LOOP_OK) goto done;
   }
   goto done;
@@ -457,6 +604,7 @@ fail:
   *t_stop = t0 + (double)(step + 1) * dt;
 done:
   work_free(&wk);
+  fb_free(&F);
   free(off);
   free(lu);
   free(piv);

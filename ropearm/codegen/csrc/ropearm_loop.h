@@ -28,7 +28,7 @@ typedef enum {
   RA_LOOP_OK = 0,        /* ok */
   RA_LOOP_NONFINITE = 1, /* the state became non-finite */
   RA_LOOP_ENERGY = 2,    /* the total energy grew by more than the energy limit factor */
-  RA_LOOP_BADSIGNAL = 3, /* the input signal table is malformed */
+  RA_LOOP_BADSIGNAL = 3, /* the input signal table or feedback block is malformed */
   RA_LOOP_NOMEM = 4,     /* out of memory */
   RA_LOOP_NEWTON = 5     /* the Newton iterations of the implicit method did not converge */
 } RaLoopStatus;
@@ -49,6 +49,21 @@ typedef enum {
 
 /* wrench input channels after the ropes' (3 force and 3 torque each on platform and tip) */
 #define RA_LOOP_N_WRENCH 12
+
+/*
+ * A feedback block (optional: fb_len 0 and fb, fb_state NULL for none, at no cost) is a
+ * linear law on the drive channels, the signal table's drive signals being its feedforward
+ * u_ff: [n_y, period_s, S (n_y x n_x), K (n_ropes x n_y), y_op (n_y), lo (n_ropes),
+ * hi (n_ropes)], matrices row major, of length 2 + n_y n_x + n_ropes n_y + n_y + 2 n_ropes;
+ * lo/hi may be -inf/+inf. drive = clamp(u_ff - K (S x - y_op), lo, hi) per rope.
+ * period_s 0: continuous, at every stage (implicit: every Newton iterate's midpoint), its
+ * rate u_ff_rate - K S xdot with xdot the last evaluated derivative (the previous stage's,
+ * zeros before the first), 0 while clamped. period_s > 0: digital, the whole command (u_ff
+ * included) computed from the step's start state when t >= k period_s and held (rate 0).
+ * fb_state (1 + n_ropes + n_x: next sample index, held command, last derivative): zeros
+ * before the first call of a run, then passed on unchanged between its calls.
+ */
+#define RA_LOOP_FB_HEADER 2
 
 /* sizes of the compiled model: state, inputs, parameters, derived parameters, outputs */
 RA_LOOP_API int ropearm_n_x(void);
@@ -78,16 +93,18 @@ RA_LOOP_API int ropearm_eval_inputs(const double* sig, long sig_len, long n_rope
 
 /*
  * Explicit Runge-Kutta steps (tableau a: stages x stages row major, b, c) of dt (s) from
- * state x at t0 (s): n_out samples, each after `decim` steps (time, state, outputs). x holds
- * the last state on return; *n_done is the number of samples written and *t_stop the time
- * reached (s). RA_LOOP_NONFINITE / RA_LOOP_ENERGY stop early (energy_limit in J).
+ * state x at t0 (s): n_out samples, each after `decim` steps (time, state, outputs and, if
+ * out_drive is not NULL, the n_ropes drive commands in effect). x holds the last state on
+ * return; *n_done is the number of samples written and *t_stop the time reached (s).
+ * RA_LOOP_NONFINITE / RA_LOOP_ENERGY stop early (energy_limit in J). Feedback: see above.
  */
 RA_LOOP_API int ropearm_integrate(const double* p, const double* d, double* x, double t0,
                                   double dt, long n_out, long decim, const double* sig,
-                                  long sig_len, long n_ropes, int stages, const double* a,
+                                  long sig_len, long n_ropes, const double* fb, long fb_len,
+                                  double* fb_state, int stages, const double* a,
                                   const double* b, const double* c, double energy_limit,
-                                  double* out_t, double* out_x, double* out_y, long* n_done,
-                                  double* t_stop);
+                                  double* out_t, double* out_x, double* out_y,
+                                  double* out_drive, long* n_done, double* t_stop);
 
 /* only in libraries of models with the generated Jacobian (ode_jvp) */
 #ifdef RA_WITH_JVP
@@ -103,10 +120,11 @@ RA_LOOP_API int ropearm_eval_jvp(const double* x, const double* u, const double*
 RA_LOOP_API int ropearm_integrate_implicit(const double* p, const double* d, double* x,
                                            double t0, double dt, long n_out, long decim,
                                            const double* sig, long sig_len, long n_ropes,
+                                           const double* fb, long fb_len, double* fb_state,
                                            double rtol, double atol, int max_iter,
                                            double energy_limit, double* out_t, double* out_x,
-                                           double* out_y, long* n_done, double* t_stop,
-                                           long* stats);
+                                           double* out_y, double* out_drive, long* n_done,
+                                           double* t_stop, long* stats);
 #endif
 
 #endif
