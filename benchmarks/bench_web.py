@@ -164,6 +164,7 @@ def main() -> None:
         print(f"frame update, no browser, plots throttled (as in playback): {stats(throttled)}")
         print(f"frame update, no browser, every plot every frame: {stats(forced)}")
         missing = browser_missing()
+        figures["browser_not_measured_because"] = missing
         if missing is not None:
             note = f"browser figure NOT measured: {missing}"
             print(f"frame update with a headless Chromium tab connected: {note}")

@@ -135,7 +135,7 @@ def _example2(f: dict) -> str:
 def _viewer(f: dict) -> str:
     if f["update_browser_median_ms"] is None:
         return (
-            f"not measured ({'; '.join(f.get('_notes', [])) or 'no browser'}); "
+            f"not measured ({f.get('browser_not_measured_because') or 'no browser'}); "
             f"{_g(f['update_no_browser_median_ms'])} ms without a browser"
         )
     return f"{_g(f['update_browser_median_ms'])} ms median, p95 {_g(f['update_browser_p95_ms'])} ms"
@@ -354,7 +354,7 @@ def render(rows: list[list[str]], machine: dict, date: str, kept: list[str]) -> 
     ]
     if kept:
         lines[-1] += (
-            " Not re-measured in this run (kept from an earlier run, with its date): "
+            " Rows not re-measured in this run, kept from an earlier one: those of "
             + "; ".join(kept)
             + "."
         )
@@ -418,7 +418,8 @@ def main() -> None:
                 value, source = old[1], old[3]
                 if "bench_" not in source:
                     source = f"`{row.bench}.py`, {source}"
-            kept.append(f"{row.label.split(':')[0]} ({source})")
+            if source not in kept:
+                kept.append(source)
         rows.append([row.label, value, row.target, source])
     today = datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds")
     table = render(rows, machine or machine_info(), today, kept)

@@ -49,7 +49,8 @@ def example2_inputs(description, formulation: str | None = None) -> dict:
     from .control.lqr import example2_design
 
     model = Model(description, variant="rigid", formulation="reduced")
-    return example2_design(model).inputs
+    _design, inputs = example2_design(model)
+    return inputs
 
 
 def open_loop_growth(model, result) -> dict[str, float]:
@@ -57,31 +58,34 @@ def open_loop_growth(model, result) -> dict[str, float]:
     rigid variant at constant motor tension), measured, next to the linearization's
     fastest unstable eigenvalue (predicted).
 
-    The measurement projects the state's deviation from the straight arm at rest (in the
-    linearization's local coordinates) on the left eigenvector of the fastest unstable
-    mode: that modal coordinate grows as exp(lambda t) while the arm stays close to
-    straight. The rate is the slope of its logarithm, fitted over the samples where the
-    group bending (the largest of any group, rad) lies between 1e-3 and 2e-2 rad (the
-    other modes have died out or grown less, the nonlinearity has not set in yet).
+    The measurement projects the shape state (group angles and rates) on the left
+    eigenvector of the fastest unstable mode of the shape subsystem (the platform free, its
+    reaction through momentum conservation: :func:`ropearm.control.lqr.shape_subsystem`).
+    Example 1's initial state spins the platform, which adds a slowly varying forcing z' =
+    lambda z + f to that modal coordinate; its rate z' then grows as exp(lambda t). The rate
+    is the slope of log |z'|, fitted over the samples where the largest group bending lies
+    between 1e-3 and 2e-2 rad (the linear regime: the arm is close to straight, the mode
+    already dominates).
     """
     import scipy.linalg
 
-    from .linearize import linearize
+    from .control.lqr import shape_subsystem
 
-    ss = linearize(model, outputs=("group_bending",))
-    lam, left = scipy.linalg.eig(ss.A, left=True, right=False)
+    _ss, _embed, a_s, _b_s, _names = shape_subsystem(model)
+    lam, left = scipy.linalg.eig(a_s, left=True, right=False)
     k = int(np.argmax(lam.real))
     predicted = float(lam[k].real)
-    w = left[:, k]
-    z = np.abs(np.array([w.conj() @ ss.to_local(x) for x in result.states]))
+    shape = np.hstack([result.state("group_angles"), result.state("group_rates")])
+    z = np.real(shape @ left[:, k].conj())
+    rate = np.gradient(z, result.times)
     bending = np.abs(result.output("group_bending")).reshape(len(result.times), -1).max(axis=1)
-    window = (bending > 1e-3) & (bending < 2e-2) & (z > 0)
+    window = (bending > 1e-3) & (bending < 2e-2) & (np.abs(rate) > 0)
     if window.sum() < 5:
         raise ValueError(
             "the run has fewer than 5 samples with a group bending between 1e-3 and 2e-2 rad: "
             "no growth to measure (give a smaller dt or a longer t_end)"
         )
-    slope = float(np.polyfit(result.times[window], np.log(z[window]), 1)[0])
+    slope = float(np.polyfit(result.times[window], np.log(np.abs(rate[window])), 1)[0])
     return {
         "growth_rate_measured_per_s": slope,
         "growth_rate_predicted_per_s": predicted,

@@ -328,9 +328,7 @@ def parser() -> argparse.ArgumentParser:
     s.add_argument(
         "--method", default="rk4", help="euler, rk2, rk3, rk4 (default) or implicit-midpoint"
     )
-    s.add_argument(
-        "--decimation", type=int, help="keep every N-th step (10; 1 for the examples 2)"
-    )
+    s.add_argument("--decimation", type=int, help="keep every N-th step (10; 1 for the examples 2)")
     s.add_argument("--initial-state", metavar="FILE.json", help="initial state fields")
     s.add_argument("--inputs", metavar="FILE.json", help="input signals (drive laws, wrenches)")
     s.add_argument(

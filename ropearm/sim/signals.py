@@ -4,7 +4,9 @@ A :class:`InputSchedule` gives a signal to every input channel: the motor reel-i
 every rope (m; its time derivative is the reel-in rate the friction model uses), and the
 platform and tip wrenches (world frame, N and N*m). The C loop evaluates the signals; this
 module validates them and encodes them as the flat table the loop reads (the kind codes come
-from ``ropearm_loop.h``, through ``ropearm.codegen.contract``).
+from ``ropearm_loop.h``, through ``ropearm.codegen.contract``). An optional ``"feedback"``
+law on the drive channels (the drive signals then being its feedforward) is described and
+checked by :mod:`ropearm.control.feedback`; it is encoded separately (a feedback block).
 """
 
 from __future__ import annotations
@@ -169,7 +171,9 @@ class InputSchedule:
 
     ``drive``: one signal per rope; ``drive_key`` says what it is: ``l_drive`` (motor reel-in
     length, m, positive pulls the rope in; elastic ropes) or ``motor_tension`` (N; the rigid
-    variant). Wrenches: three signals each (world frame x, y, z; N or N*m).
+    variant). Wrenches: three signals each (world frame x, y, z; N or N*m). ``feedback``:
+    the normalised JSON of a linear feedback law on the drive (:mod:`ropearm.control.feedback`;
+    None: open loop), its model-dependent checks done by ``simulate``.
     """
 
     drive: tuple[Signal, ...] = ()
@@ -178,13 +182,17 @@ class InputSchedule:
     tip_force: tuple[Signal, Signal, Signal] = (Constant(), Constant(), Constant())
     tip_torque: tuple[Signal, Signal, Signal] = (Constant(), Constant(), Constant())
     drive_key: str = "l_drive"
+    feedback: dict[str, Any] | None = None
 
     @classmethod
     def parse(
         cls, d: Any, n_ropes: int, path: str = "inputs", drive_key: str = "l_drive"
     ) -> InputSchedule:
         """From JSON: ``{"l_drive": [signal per rope] | signal, "tip_force": [sx, sy, sz],
-        ...}`` (``motor_tension`` instead of ``l_drive`` for the rigid variant)."""
+        ..., "feedback": {...}}`` (``motor_tension`` instead of ``l_drive`` for the rigid
+        variant)."""
+        from ..control.feedback import parse_feedback  # lazy: ropearm.control imports more
+
         if drive_key not in DRIVE_KEYS:
             raise ValueError(f"drive_key: must be one of {list(DRIVE_KEYS)}, got {drive_key!r}")
         if d is None:
@@ -198,7 +206,7 @@ class InputSchedule:
                 else {k: v for k, v in d.to_dict().items() if k not in DRIVE_KEYS}
             )
             d = {drive_key if k in DRIVE_KEYS else k: v for k, v in d.items()}
-        d = ck.mapping(path, d, [], [drive_key, *WRENCH_FIELDS])
+        d = ck.mapping(path, d, [], [drive_key, *WRENCH_FIELDS, "feedback"])
         ld = d.get(drive_key, 0.0)
         if isinstance(ld, Sequence) and not isinstance(ld, (str, bytes)):
             if len(ld) != n_ropes:
@@ -216,7 +224,8 @@ class InputSchedule:
             if len(seq) != 3:
                 raise ModelError(f"{path}.{name}", f"must have 3 signals (x, y, z), got {len(seq)}")
             wr[name] = tuple(parse_signal(s, f"{path}.{name}[{i}]") for i, s in enumerate(seq))
-        return cls(drive=drive, drive_key=drive_key, **wr)
+        feedback = parse_feedback(d.get("feedback"), n_ropes, f"{path}.feedback")
+        return cls(drive=drive, drive_key=drive_key, feedback=feedback, **wr)
 
     def encode(self) -> np.ndarray:
         parts: list[float] = []
@@ -231,7 +240,10 @@ class InputSchedule:
         return out
 
     def to_dict(self) -> dict[str, Any]:
-        return {
+        out: dict[str, Any] = {
             self.drive_key: [s.to_dict() for s in self.drive],
             **{n: [s.to_dict() for s in getattr(self, n)] for n in WRENCH_FIELDS},
         }
+        if self.feedback is not None:
+            out["feedback"] = self.feedback
+        return out

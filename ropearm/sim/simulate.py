@@ -65,6 +65,9 @@ def simulate(
     service job writes it for viewers of a running job).
     The run stops early when the state stops being finite or the total energy exceeds
     ``energy_limit_factor`` times its initial value (at least 1 J), and the result says so.
+    ``inputs`` may hold a ``"feedback"`` law on the drive (``ropearm.control.feedback``),
+    evaluated in the compiled loop; the commanded drive of every sample (open loop: the drive
+    signals) is ``result.drive_command`` (n_samples x n_ropes; m, or N for ``rigid``).
     """
     if not isinstance(model, Model):
         raise TypeError("model: must be a ropearm Model")
@@ -90,17 +93,27 @@ def simulate(
     drive_key = "motor_tension" if model.variant == "rigid" else "l_drive"
     sched = InputSchedule.parse(inputs, model.topology.n_ropes, drive_key=drive_key)
     table = sched.encode()
+    law = fb = fb_state = None
+    if sched.feedback is not None:
+        from ..control.feedback import FeedbackLaw
+
+        law = FeedbackLaw.build(model, sched.feedback, dt)
+        fb, fb_state = law.encode(), law.initial_state(model)
     x = check_state(model, example1_state(model) if x0 is None else x0)
     n_ropes = model.topology.n_ropes
 
     lib = model.library
     u0 = lib.inputs(table, n_ropes, 0.0)
+    if law is not None:  # the law at t = 0 (its rate term starts at zero in the loop too)
+        u0[:n_ropes] = law.command(x, u0[:n_ropes])
+        u0[n_ropes : 2 * n_ropes] = 0.0
     y0 = lib.outputs(x, u0, model.p, model.d)
     k = model.y_layout.offsets()["kinetic_energy"][0]
     e0 = float(y0[k] + y0[k + 1] + y0[k + 2])
     energy_limit = energy_limit_factor * max(abs(e0), 1.0)
 
     times, states, outs = [np.zeros(1)], [x[None, :].copy()], [y0[None, :]]
+    drive: list[np.ndarray] = [u0[None, :n_ropes].copy()]
     n_full, rest = divmod(n_steps, decimation)
     plan = []  # (samples, steps per sample, step size)
     per_chunk = max(1, CHUNK_STEPS // decimation)
@@ -141,12 +154,12 @@ def simulate(
         if implicit:
             status, done, t_stop, _, xx, yy = lib.integrate_implicit(
                 model.p, model.d, x, t, h, samples, decim, table, n_ropes, newton_rtol,
-                newton_atol, 8, energy_limit, newton,
+                newton_atol, 8, energy_limit, newton, fb=fb, fb_state=fb_state, drive=drive,
             )  # fmt: skip
         else:
             status, done, t_stop, _, xx, yy = lib.integrate(
                 model.p, model.d, x, t, h, samples, decim, table, n_ropes, tab.arrays(),
-                energy_limit,
+                energy_limit, fb=fb, fb_state=fb_state, drive=drive,
             )  # fmt: skip
         # times from the step count, so that chunking never accumulates round-off
         times.append(t_end if h != dt else (steps + decim * np.arange(1, done + 1)) * dt)
@@ -178,7 +191,7 @@ def simulate(
     message = ""
     if status != LoopStatus.OK:
         hint = ""
-        if status in _DIVERGED and model.variant == "rigid":
+        if status in _DIVERGED and model.variant == "rigid" and sched.feedback is None:
             hint = (
                 "; rigid ropes at constant motor tension make the straight arm statically "
                 "unstable (negative geometric stiffness of the tensioned ropes, no elastic "
@@ -190,9 +203,9 @@ def simulate(
                 "beta / (2 pi f_max) (see `ropearm stability`); reduce dt"
             )
         message = f"diverged at t = {t_stop:.6g} s: {_STATUS_TEXT.get(status, status)}{hint}"
-        if status in _DIVERGED:
+        if status != LoopStatus.OK:
             steps = max(steps, math.ceil(t_stop / dt - 1e-9))
-    return SimulationResult(
+    result = SimulationResult(
         times=np.concatenate([np.atleast_1d(v) for v in times]),
         states=np.concatenate(states),
         outputs=np.concatenate(outs),
@@ -200,9 +213,14 @@ def simulate(
         cpu_s=cpu,
         wall_s=wall,
         steps=steps,
-        diverged=status in _DIVERGED,
+        # stopped early: diverged, or the implicit method's Newton iterations failed
+        diverged=status != LoopStatus.OK,
         message=message,
     )
+    # the commanded drive of every sample (m or N), recorded by the loop (not saved to files:
+    # ropearm.control.feedback.drive_command recomputes it from a loaded result)
+    result.drive_command = np.concatenate(drive)
+    return result
 
 
 def x0_list(x: np.ndarray) -> list[float]:
