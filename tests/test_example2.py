@@ -112,3 +112,20 @@ def test_the_cli_runs_the_paper_benchmark():
     assert out["min_tension_n"] >= 10.0
     assert max(out["max_rel_err_linear_momentum"], out["max_rel_err_angular_momentum"]) < 1e-5
     assert out["final_max_group_bending_rad"] < 0.05
+
+
+def test_a_controlled_run_shows_its_command_in_the_viewer(inputs_small, tmp_path):
+    """The viewer plays the commanded tension of every motor (the loop's record, equal to
+    the law recomputed from the states) and the bending target of the law."""
+    from ropearm.web.run import LoadedRun
+
+    from ropearm.control import drive_command
+
+    res = run(inputs_small, 0.1, t_end=5.0)
+    rigid = ropearm.Model(ropearm.preset("small"), variant="rigid")
+    np.testing.assert_allclose(res.drive_command, drive_command(rigid, res), rtol=1e-12)
+    loaded = LoadedRun.from_result(res, "example 2")
+    np.testing.assert_allclose(loaded.drive_command, res.drive_command[:: loaded.stride])
+    assert loaded.drive_unit == "N" and np.all(loaded.bending_target_deg == 0.0)
+    saved = ropearm.SimulationResult.load(res.save(tmp_path / "run.npz"))
+    np.testing.assert_array_equal(saved.drive_command, res.drive_command)

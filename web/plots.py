@@ -200,6 +200,24 @@ class RunPlots:
             run.bending_deg.reshape(run.n_frames, -1),
             dashed=[ax == "beta" for _ in g for ax in ("alpha", "beta")],
         )
+        self.command = None
+        if run.drive_command is not None:
+            self.command = TimeSeriesPlot(
+                gui,
+                run,
+                "Commanded drive of every motor"
+                + (" (feedback law)" if run.bending_target_deg is not None else ""),
+                run.drive_unit,
+                names,
+                run.drive_command,
+            )
+        self.target_md = None
+        if run.bending_target_deg is not None:
+            t = run.bending_target_deg
+            self.target_md = gui.add_markdown(
+                "Bending target of the feedback law (deg): "
+                + ", ".join(f"group {i} ({a:.3g}, {b:.3g})" for i, (a, b) in enumerate(t))
+            )
         self._last_series = 0.0
         self._pending = False
 
@@ -227,8 +245,9 @@ class RunPlots:
         now = time.monotonic()
         if force or now - self._last_series >= 1.0 / TIME_PLOT_HZ:
             self._last_series = now
-            for p in (self.motor, self.conservation, self.bending):
-                p.update(frame)
+            for p in (self.motor, self.conservation, self.bending, self.command):
+                if p is not None:
+                    p.update(frame)
             self._pending = False
         else:
             self._pending = True

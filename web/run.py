@@ -90,6 +90,12 @@ class LoadedRun:
     platform_bounds: tuple[np.ndarray, np.ndarray]  # world box (m) of the platform origin
     complete: bool = True  # False for the partial result of a running job
     summary: dict[str, Any] = field(default_factory=dict)
+    #: (F, R) the commanded drive of every motor (N for rigid, mm of reel-in otherwise),
+    #: when the result records it; the unit; the group bending target (deg, G x 2) of a
+    #: feedback law on group_bending (its y_op), else None
+    drive_command: np.ndarray | None = None
+    drive_unit: str = ""
+    bending_target_deg: np.ndarray | None = None
     stride: int = 1  # every stride-th sample of the result is a frame
     _modes: Future | None = field(default=None, repr=False)
     _modes_lock: threading.Lock = field(default_factory=threading.Lock, repr=False)
@@ -183,6 +189,7 @@ class LoadedRun:
             complete=complete,
             summary=_summary(result),
             stride=stride,
+            **_control(result, idx, geom),
         )
 
     # ------------------------------------------------------------------ access
@@ -232,6 +239,28 @@ class LoadedRun:
 
                 threading.Thread(target=work, name="ropearm-modes", daemon=True).start()
             return self._modes
+
+
+def _control(result: SimulationResult, idx: np.ndarray, geom: kin.ArmGeometry) -> dict:
+    """The commanded drive of the frames and the bending target of a feedback law."""
+    out: dict[str, Any] = {}
+    rigid = result.metadata.get("settings", {}).get("variant") == "rigid"
+    cmd = result.drive_command
+    if cmd is not None and cmd.shape[0] == result.times.size:
+        out["drive_command"] = np.asarray(cmd[idx], dtype=float) * (1.0 if rigid else 1e3)
+        out["drive_unit"] = "N" if rigid else "mm"
+    law = (result.metadata.get("settings", {}).get("inputs") or {}).get("feedback")
+    if law and "group_bending" in law.get("sensors", []):
+        n = 2 * len(geom.group_sizes)
+        start = 0
+        for name in law["sensors"]:  # the sensors' values are concatenated in order
+            if name == "group_bending":
+                break
+            start += n if name.startswith("group_") else 2 * geom.n_links  # joint_*
+        y_op = law.get("y_op")
+        target = np.zeros(n) if y_op is None else np.asarray(y_op[start : start + n], float)
+        out["bending_target_deg"] = np.degrees(target).reshape(-1, 2)
+    return out
 
 
 def _summary(result: SimulationResult) -> dict[str, Any]:

@@ -54,6 +54,9 @@ class SimulationResult:
     steps: int = 0
     diverged: bool = False
     message: str = ""
+    #: the commanded drive of every sample (n_samples x n_ropes; reel-in m, or motor
+    #: tension N for ``rigid``): the drive signals, or with a feedback law its command
+    drive_command: np.ndarray | None = None
     _layouts: tuple[Layout, Layout] | None = field(default=None, repr=False)
 
     # ------------------------------------------------------------------ access
@@ -149,6 +152,8 @@ class SimulationResult:
             message=self.message,
         )
 
+        extra = {} if self.drive_command is None else {"drive_command": self.drive_command}
+
         def write(tmp: str) -> None:
             with open(tmp, "wb") as fh:
                 np.savez_compressed(
@@ -157,6 +162,7 @@ class SimulationResult:
                     states=self.states,
                     outputs=self.outputs,
                     metadata=np.array(json.dumps(meta)),
+                    **extra,
                 )
 
         return atomic_write(path, write)
@@ -175,6 +181,7 @@ class SimulationResult:
                 steps=meta.pop("steps", 0),
                 diverged=meta.pop("diverged", False),
                 message=meta.pop("message", ""),
+                drive_command=z["drive_command"] if "drive_command" in z.files else None,
             )
 
     def model_description(self) -> ModelDescription:

@@ -216,10 +216,8 @@ def simulate(
         # stopped early: diverged, or the implicit method's Newton iterations failed
         diverged=status != LoopStatus.OK,
         message=message,
+        drive_command=np.concatenate(drive),  # recorded by the loop (m or N), saved with it
     )
-    # the commanded drive of every sample (m or N), recorded by the loop (not saved to files:
-    # ropearm.control.feedback.drive_command recomputes it from a loaded result)
-    result.drive_command = np.concatenate(drive)
     return result
 
 
