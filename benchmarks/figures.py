@@ -86,6 +86,7 @@ BENCHMARKS = {
     "bench_fmu": Benchmark("bench_fmu.py", True),
     "bench_service": Benchmark("bench_service.py", False, run_here=False),
     "bench_web": Benchmark("bench_web.py", True),
+    "bench_control": Benchmark("bench_control.py", True),
     "bench_sweep": Benchmark("bench_sweep.py", False, slow=True, parse=parse_sweep),
 }
 
@@ -218,6 +219,30 @@ ROWS = [
     ),
     Row(
         "Example 2 as specified (rigid, dt 0.1 s)", "bench_variants", _example2, "100 s in <= 0.1 s"
+    ),
+    Row(
+        "Example 2 benchmark (rigid, LQR feedback in the loop, 100 s at 0.1 s): CPU, reduced "
+        "/ expansion; momentum drift",
+        "bench_control",
+        lambda f: (
+            f"{_g(f['example2_reduced_cpu_s'] * 1e3)} ms / {_g(f['example2_expansion_cpu_s'])} s"
+            f"; {_g(f['example2_reduced_momentum_drift'])}"
+        ),
+        "<= 0.02 s (paper: 59 s)",
+    ),
+    Row(
+        "Example 2 as the paper states it: growth rate measured / linearization",
+        "bench_control",
+        lambda f: (
+            f"{_g(f['growth_rate_measured_per_s'], 4)} / "
+            f"{_g(f['growth_rate_predicted_per_s'], 4)} 1/s"
+        ),
+    ),
+    Row(
+        "linearization of the paper model, warm cache: elastic / rigid",
+        "bench_control",
+        lambda f: f"{_g(f['linearize_elastic_s'] * 1e3)} / {_g(f['linearize_rigid_s'] * 1e3)} ms",
+        "<= 0.5 s",
     ),
     Row(
         "rigid-connecting, 100 s at 0.9 x its RK4 bound: CPU; momentum drift (relative)",
