@@ -8,6 +8,7 @@ environment (``settings.py``, every variable ``ROPEARM_*``).
 from __future__ import annotations
 
 import gc
+import sys
 from contextlib import asynccontextmanager
 from dataclasses import asdict
 
@@ -23,6 +24,8 @@ from .middleware import BearerAuth, BodyLimit, HostCheck
 from .openapi import openapi_document
 from .settings import Settings, load_settings
 from .store import STATUSES, JobStore
+
+SWITCH_INTERVAL_S = 1e-3
 
 
 def executor_limits(settings: Settings) -> dict:
@@ -62,6 +65,9 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         # the imports and app objects never become garbage: keep them out of the collector's
         # full passes, which otherwise show as latency spikes under load
         gc.freeze()
+        # threads that stream large results hand the interpreter back to the event loop
+        # every millisecond (default 5 ms), so status polls are not queued behind them
+        sys.setswitchinterval(SWITCH_INTERVAL_S)
         yield
         executor.stop()
 

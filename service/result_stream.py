@@ -3,22 +3,28 @@
 JSON of a long run is several times the size of its NPZ file; encoding it in one piece holds
 the interpreter (the C JSON encoder does not let other threads run) and the whole text in
 memory. :func:`json_chunks` yields it piece by piece (about :data:`CHUNK_VALUES` numbers a
-piece), so a download runs in the server's thread pool without stalling the event loop, and
-its memory stays bounded; :func:`json_size_estimate` lets the route refuse a JSON body
-beyond the configured limit before any of it is made. Non-finite numbers become ``null``.
+piece, one piece encoded at a time over all downloads), so a download runs in the
+server's thread pool without stalling the event loop, and its memory stays bounded;
+:func:`json_size_estimate` lets the route refuse a JSON body beyond the configured limit
+before any of it is made. Non-finite numbers become ``null``.
 """
 
 from __future__ import annotations
 
 import json
+import threading
+import time
 from collections.abc import Iterator
 
 import numpy as np
 
 from ropearm.sim.result import SimulationResult, json_safe
 
-CHUNK_VALUES = 20_000
+CHUNK_VALUES = 5_000
 BYTES_PER_VALUE = 24  # a float in JSON with its separator: "-0.12345678901234567,"
+#: pieces encoded at once, over all downloads: a thread waiting here does not hold the
+#: interpreter, so the event loop (status polls) is never queued behind many encoders
+ENCODERS = threading.BoundedSemaphore(1)
 
 
 def _dumps(a: np.ndarray) -> str:
@@ -70,5 +76,11 @@ def json_chunks(res: SimulationResult, decimation: int) -> Iterator[bytes]:
         yield ', "summary": ' + json.dumps(json_safe(res.summary()))
         yield ', "metadata": ' + json.dumps(json_safe(res.metadata)) + "}"
 
-    for text in pieces():
+    it = pieces()
+    while True:
+        with ENCODERS:
+            text = next(it, None)
+        if text is None:
+            return
         yield text.encode()
+        time.sleep(0)  # let the event loop have the interpreter between pieces
