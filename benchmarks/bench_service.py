@@ -9,6 +9,9 @@ the first round on new connections, and on connections already in use (pollers k
 
 from __future__ import annotations
 
+import re
+import shutil
+import subprocess
 import sys
 import tempfile
 import time
@@ -57,8 +60,28 @@ def main() -> None:
                 f"errors {sum(code != 200 for code, _ in res)}; goal p99 <= {GOAL_P99_MS:g} ms: "
                 f"{'met' if p99 <= GOAL_P99_MS else 'NOT met'}"
             )
+        independent_client(str(client.base_url), paths[0])
         running = client.get("/v1/simulations", params={"status": "running"}).json()["total"]
         print(f"  jobs running during the bursts: {running} of 2 workers")
+
+
+def independent_client(base: str, path: str) -> None:
+    """The same case from ApacheBench (``ab``, Debian's apache2-utils; a compiled client, a
+    new connection for every request): 1000 requests, 200 at once."""
+    ab = shutil.which("ab")
+    if ab is None:
+        print("  ab (apache2-utils) not installed: the independent client's figure NOT measured")
+        return
+    out = subprocess.run(
+        [ab, "-q", "-n", "1000", "-c", "200", base.rstrip("/") + path],
+        capture_output=True, text=True, timeout=120,
+    ).stdout  # fmt: skip
+    pct = dict(re.findall(r"^\s+(\d+)%\s+(\d+)", out, flags=re.M))
+    failed = re.search(r"Failed requests:\s+(\d+)", out)
+    print(
+        f"   ab, 1000 requests, 200 at once, a new connection each: p50 {pct.get('50')} ms, "
+        f"p99 {pct.get('99')} ms, failed {failed.group(1) if failed else '?'}"
+    )
 
 
 if __name__ == "__main__":

@@ -4,6 +4,7 @@ showed in the status latency under load): the request body limit and the bearer 
 from __future__ import annotations
 
 import hmac
+import re
 
 from fastapi.responses import JSONResponse
 
@@ -103,3 +104,38 @@ class HostCheck:
                 response = field_error(400, "Host", "this server does not serve that host name")
                 return await response(scope, receive, send)
         return await self.app(scope, receive, send)
+
+
+class StatusFastPath:
+    """``GET /v1/simulations/<id>`` and ``GET /v1/sweeps/<id>``, the routes pollers call
+    most, answered in pure ASGI (behind the Host, token and body checks, before Starlette's
+    routing and FastAPI's request handling): the same bytes as the routes themselves
+    (``status_answer``), at less cost per request, which shows for clients that open a new
+    connection for every poll."""
+
+    def __init__(self, app, answer) -> None:
+        self.app, self.answer = app, answer
+
+    async def __call__(self, scope, receive, send):
+        if scope["type"] == "http" and scope["method"] == "GET":
+            found = STATUS_PATH.match(scope["path"])
+            if found is not None:
+                kind = "simulation" if found.group(1) == "simulations" else "sweep"
+                host = next((v for k, v in scope["headers"] if k == b"host"), b"").decode()
+                base = f"{scope.get('scheme', 'http')}://{host}{scope.get('root_path', '')}/"
+                status, body = self.answer(kind, found.group(2), base)
+                await send(
+                    {
+                        "type": "http.response.start",
+                        "status": status,
+                        "headers": [
+                            (b"content-type", b"application/json"),
+                            (b"content-length", str(len(body)).encode()),
+                        ],
+                    }
+                )
+                return await send({"type": "http.response.body", "body": body})
+        return await self.app(scope, receive, send)
+
+
+STATUS_PATH = re.compile(r"^/v1/(simulations|sweeps)/([0-9a-fA-F-]{36})$")

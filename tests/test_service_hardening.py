@@ -323,6 +323,9 @@ def test_host_accept_bearer_and_idempotency_rules(tmp_path):
         long = {"preset": "small", "t_end": 100.0, "dt": 1e-4, "decimation": 1000}
         a = client.post("/v1/simulations", json=long, headers={"Idempotency-Key": "k"})
         assert a.status_code == 202 and a.headers["location"].startswith(base)
+        status_url = f"{base}/v1/simulations/{a.json()['id']}"  # the polled, fastest route
+        assert httpx.get(status_url).status_code == 401  # behind the token like any other
+        assert httpx.get(status_url, headers={"Host": "evil.example"}).status_code == 400
         wait_for(client, a.json()["id"], states=("running",))
         b = client.post("/v1/simulations", json=long, headers={"Idempotency-Key": "k2"})
         c = client.post("/v1/simulations", json=long, headers={"Idempotency-Key": "k3"})

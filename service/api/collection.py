@@ -6,7 +6,6 @@ result route.
 annotations, which name the collection's own spec and view classes.)
 """
 
-import json
 from collections.abc import Callable
 
 from fastapi import APIRouter, Header, Query, Request
@@ -16,14 +15,14 @@ from pydantic import BaseModel
 
 from ..errors import codes
 from ..strict_json import StrictJSONRoute
-from ..views import VIEWS, Status
+from ..views import Status
 from .context import (
     base_url,
     cancel_or_delete,
     context,
-    get_job,
     listing,
     resolve_auto_step,
+    status_answer,
     submit,
     submitted_answer,
 )
@@ -53,7 +52,6 @@ def job_routes(
     ``kind``. ``precheck()`` runs first on every submission (it raises HTTPException when
     this server cannot run such jobs)."""
     router = APIRouter(prefix=prefix, tags=[prefix.rsplit("/", 1)[-1]], route_class=StrictJSONRoute)
-    view = VIEWS[kind]
     existing = {"description": f"the existing {kind} of this Idempotency-Key"}
 
     @router.post(
@@ -96,9 +94,11 @@ def job_routes(
     )
     async def get_one(request: Request):
         # the polled route: async (one indexed SQLite read, no thread hop) and answered with
-        # ready JSON bytes, skipping the response model's validation and encoding
-        job = get_job(context(request), request.path_params["job_id"], kind)
-        return Response(json.dumps(view(job, base_url(request))), media_type="application/json")
+        # ready JSON bytes (middleware.StatusFastPath answers it before the routing, with the
+        # same function)
+        ctx, job_id = context(request), request.path_params["job_id"]
+        status, body = status_answer(ctx, kind, job_id, base_url(request))
+        return Response(body, status_code=status, media_type="application/json")
 
     @router.delete(
         "/{job_id}",

@@ -56,6 +56,16 @@ def get_job(ctx: ServiceContext, job_id: str, kind: str, with_spec: bool = False
     return job
 
 
+def status_answer(ctx: ServiceContext, kind: str, job_id: str, base: str) -> tuple[int, bytes]:
+    """The polled status of a job of ``kind``: (200, its view as JSON bytes) or (404, the
+    error) (the route and ``middleware.StatusFastPath`` answer with it)."""
+    try:
+        job = get_job(ctx, job_id, kind)
+    except HTTPException as exc:
+        return exc.status_code, json.dumps({"detail": exc.detail}).encode()
+    return 200, json.dumps(VIEWS[kind](job, base)).encode()
+
+
 def queue_full() -> JSONResponse:
     return JSONResponse(
         status_code=429,
