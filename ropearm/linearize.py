@@ -54,8 +54,7 @@ import numpy as np
 
 from . import __version__
 from .compiled import Model
-from .dynamics import spatial as sp
-from .dynamics.algorithms import _bias_wrenches
+from .dynamics.algorithms import inverse_dynamics
 from .dynamics.symbolic import constraint_matrix, external_wrenches, group_matrix
 from .dynamics.topology import Topology
 from .fileio import atomic_write
@@ -214,38 +213,6 @@ def _chart_matrices(x_op: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 # ------------------------------------------------------------------- symbolic functions
-def inverse_dynamics(chain, cs, fn: list, ff: list, tau: list, acc: SX) -> SX:
-    """The residual ``M(q) a - b(x, u)`` (generalized forces: platform force (3, platform
-    frame, N), moment (3, N*m), joint torques (N*m)) of the accelerations ``acc`` (platform
-    linear (m/s^2) and angular (rad/s^2) acceleration in the platform frame, joint
-    accelerations (rad/s^2)) by recursive Newton-Euler, with the applied body wrenches
-    ``(fn, ff)`` and joint forces ``tau`` (as in ``algorithms.rnea_bias``, which is this at
-    a = 0 with the opposite sign)."""
-    nodes, nn = chain.nodes, chain.n_nodes
-    acc_w = [acc[3:6]] + [None] * (nn - 1)
-    acc_v = [acc[0:3]] + [None] * (nn - 1)
-    for i in range(1, nn):
-        nd = nodes[i]
-        wi, vi = sp.motion_to_child(acc_w[nd.parent], acc_v[nd.parent], cs.rj[i], nd.offset)
-        e = SX.zeros(3, 1)
-        e[nd.axis] = acc[6 + nd.joint]
-        acc_w[i], acc_v[i] = wi + cs.cw[i] + e, vi + cs.cv[i]
-    pn, pf = _bias_wrenches(chain, cs, fn, ff)
-    for i in range(nn):
-        body = chain.inertia[i]
-        if body is not None:
-            an, af = body.times(acc_w[i], acc_v[i])
-            pn[i], pf[i] = pn[i] + an, pf[i] + af
-    gen = [None] * chain.top.n_joints
-    for i in reversed(range(1, nn)):
-        nd = nodes[i]
-        gen[nd.joint] = pn[i][nd.axis]
-        np_, fp_ = sp.force_to_parent(pn[i], pf[i], cs.rj[i], nd.offset)
-        pn[nd.parent] = pn[nd.parent] + np_
-        pf[nd.parent] = pf[nd.parent] + fp_
-    return ca.vertcat(pf[0], pn[0], *gen) - ca.vertcat(SX.zeros(6, 1), *tau)
-
-
 def _dynamics_function(top: Topology) -> ca.Function:
     """``(x, u, p, a, seed) -> (values, J seed or J^T seed)``: values are the kinematic rates
     dq/dt (nq) and the residual r (6 + n_joints); J their Jacobian with respect to (x, u,

@@ -73,31 +73,46 @@ def aba(chain: Chain, cs: ChainState, fn: list, ff: list, tau: list) -> SX:
     return ca.vertcat(av, aw, *qdd)
 
 
-def rnea_bias(chain: Chain, cs: ChainState, fn: list, ff: list, tau: list) -> SX:
-    """``b = Q - C(q, v)``: minus the generalized force that zero acceleration would need."""
+def inverse_dynamics(
+    chain: Chain, cs: ChainState, fn: list, ff: list, tau: list, acc: SX | None = None
+) -> SX:
+    """The residual ``M(q) a - b(x, u)`` by recursive Newton-Euler (generalized forces:
+    platform force (3, platform frame, N), moment (3, N*m), joint torques (N*m)) of the
+    accelerations ``acc`` (platform linear (m/s^2) and angular (rad/s^2) acceleration in the
+    platform frame, then the joint accelerations (rad/s^2); None: zero), with the applied
+    body wrenches ``(fn, ff)`` and joint forces ``tau``."""
     nodes, nn = chain.nodes, chain.n_nodes
-    fw_n, fw_f = [None] * nn, [None] * nn
-    acc_w, acc_v = [SX.zeros(3, 1)] + [None] * (nn - 1), [SX.zeros(3, 1)] + [None] * (nn - 1)
+    zero = SX.zeros(3, 1)
+    acc_w = [zero if acc is None else acc[3:6]] + [None] * (nn - 1)
+    acc_v = [zero if acc is None else acc[0:3]] + [None] * (nn - 1)
     for i in range(1, nn):
         nd = nodes[i]
         wi, vi = sp.motion_to_child(acc_w[nd.parent], acc_v[nd.parent], cs.rj[i], nd.offset)
-        acc_w[i], acc_v[i] = wi + cs.cw[i], vi + cs.cv[i]
+        wi = wi + cs.cw[i]
+        if acc is not None:
+            e = SX.zeros(3, 1)
+            e[nd.axis] = acc[6 + nd.joint]
+            wi = wi + e
+        acc_w[i], acc_v[i] = wi, vi + cs.cv[i]
     pn, pf = _bias_wrenches(chain, cs, fn, ff)
     for i in range(nn):
         body = chain.inertia[i]
         if body is not None:
             an, af = body.times(acc_w[i], acc_v[i])
             pn[i], pf[i] = pn[i] + an, pf[i] + af
-        fw_n[i], fw_f[i] = pn[i], pf[i]
     gen = [None] * chain.top.n_joints
     for i in reversed(range(1, nn)):
         nd = nodes[i]
-        gen[nd.joint] = fw_n[i][nd.axis]
-        np_, fp_ = sp.force_to_parent(fw_n[i], fw_f[i], cs.rj[i], nd.offset)
-        fw_n[nd.parent] = fw_n[nd.parent] + np_
-        fw_f[nd.parent] = fw_f[nd.parent] + fp_
-    needed = ca.vertcat(fw_f[0], fw_n[0], *gen)
-    return ca.vertcat(SX.zeros(6, 1), *tau) - needed
+        gen[nd.joint] = pn[i][nd.axis]
+        np_, fp_ = sp.force_to_parent(pn[i], pf[i], cs.rj[i], nd.offset)
+        pn[nd.parent] = pn[nd.parent] + np_
+        pf[nd.parent] = pf[nd.parent] + fp_
+    return ca.vertcat(pf[0], pn[0], *gen) - ca.vertcat(SX.zeros(6, 1), *tau)
+
+
+def rnea_bias(chain: Chain, cs: ChainState, fn: list, ff: list, tau: list) -> SX:
+    """``b = Q - C(q, v)``: minus the generalized force that zero acceleration would need."""
+    return -inverse_dynamics(chain, cs, fn, ff, tau)
 
 
 def composite_inertias(chain: Chain, cs: ChainState) -> list[sp.SpatialInertia]:
