@@ -55,6 +55,7 @@ import numpy as np
 from . import __version__
 from .compiled import Model
 from .dynamics.algorithms import inverse_dynamics
+from .dynamics.layout import STATE_BLOCK_UNITS
 from .dynamics.symbolic import constraint_matrix, external_wrenches, group_matrix
 from .dynamics.topology import Topology
 from .fileio import atomic_write
@@ -63,15 +64,9 @@ from .model.errors import ModelError
 SX = ca.SX
 
 # ---------------------------------------------------------------------------------- names
-STATE_UNITS = {
-    "position": "m",
-    "platform_attitude": "rad",
-    "joint_angles": "rad",
-    "group_angles": "rad",
-    "linear_velocity": "m/s",
-    "angular_velocity": "rad/s",
-    "joint_rates": "rad/s",
-    "group_rates": "rad/s",
+STATE_UNITS = {  # the local state: the quaternion replaced by the attitude rotation vector
+    ("platform_attitude" if k == "quaternion" else k): ("rad" if k == "quaternion" else u)
+    for k, u in STATE_BLOCK_UNITS.items()
 }
 OUTPUT_UNITS = {
     "body_position": "m",

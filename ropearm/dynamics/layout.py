@@ -76,6 +76,19 @@ class Layout:
         return out
 
 
+#: SI unit of every state block (None: the unit quaternion, dimensionless)
+STATE_BLOCK_UNITS: dict[str, str | None] = {
+    "position": "m",
+    "quaternion": None,
+    "joint_angles": "rad",
+    "group_angles": "rad",
+    "linear_velocity": "m/s",
+    "angular_velocity": "rad/s",
+    "joint_rates": "rad/s",
+    "group_rates": "rad/s",
+}
+
+
 def state_layout(top: Topology) -> Layout:
     """Full coordinates, or group coordinates (alpha_g, beta_g per group) if reduced."""
     n = top.n_coordinates

@@ -380,16 +380,9 @@ def variables(
 
 
 def _state_unit(block: str) -> str | None:
-    return {
-        "position": "m",
-        "quaternion": None,
-        "joint_angles": "rad",
-        "group_angles": "rad",
-        "linear_velocity": "m/s",
-        "angular_velocity": "rad/s",
-        "joint_rates": "rad/s",
-        "group_rates": "rad/s",
-    }[block]
+    from ..dynamics.layout import STATE_BLOCK_UNITS
+
+    return STATE_BLOCK_UNITS[block]
 
 
 def _example1_state(model: Model) -> np.ndarray:
