@@ -371,3 +371,18 @@ def test_the_viewer_download_is_the_library_state_space():
     np.testing.assert_allclose(got["A"], ref.A, rtol=1e-12, atol=1e-12)
     np.testing.assert_allclose(got["B"], ref.B, rtol=1e-12, atol=1e-12)
     assert got["input_names"] == list(ref.input_names)
+
+
+def test_python_control_gets_the_same_system():
+    """``.to_control()`` hands the matrices to python-control unchanged, and its poles are
+    the state space's eigenvalues."""
+    import control
+
+    ss = linearize(ropearm.Model(ropearm.preset("small"), variant="rigid"))
+    sys_c = ss.to_control()
+    assert isinstance(sys_c, control.StateSpace)
+    for k in ("A", "B", "C", "D"):
+        np.testing.assert_array_equal(np.asarray(getattr(sys_c, k)), getattr(ss, k))
+    np.testing.assert_allclose(
+        np.sort_complex(control.poles(sys_c)), np.sort_complex(ss.eigenvalues()), rtol=1e-9
+    )
