@@ -82,17 +82,22 @@ def test_the_arm_returns_to_straight(inputs_small):
     assert late < 0.05  # bounded near the tumbling equilibrium (measured 0.025 rad)
 
 
-def test_open_loop_growth_rate_is_the_linearization(paper_model):
-    """The paper's literal case (constant T0) on the paper preset, resolved in time: the
-    measured growth rate is within 2 % of the fastest unstable eigenvalue (24.5 1/s; MODEL.md
-    section 6); measured +1.9 % (the spinning platform's forcing)."""
+def simulate_example_json(example: str) -> dict:
+    """``ropearm simulate --example EXAMPLE --json`` (paper preset): exit 0, its JSON."""
     proc = subprocess.run(
-        [sys.executable, "-m", "ropearm", "simulate", "--example", "2-open-loop", "--json",
+        [sys.executable, "-m", "ropearm", "simulate", "--example", example, "--json",
          "--no-progress"],
         capture_output=True, text=True, timeout=600,
     )  # fmt: skip
     assert proc.returncode == 0, proc.stderr
-    out = json.loads(proc.stdout)
+    return json.loads(proc.stdout)
+
+
+def test_open_loop_growth_rate_is_the_linearization(paper_model):
+    """The paper's literal case (constant T0) on the paper preset, resolved in time: the
+    measured growth rate is within 2 % of the fastest unstable eigenvalue (24.5 1/s; MODEL.md
+    section 6); measured +1.9 % (the spinning platform's forcing)."""
+    out = simulate_example_json("2-open-loop")
     assert out["unstable_modes"] == 10
     assert out["growth_rate_predicted_per_s"] == pytest.approx(24.53, abs=0.01)
     assert out["growth_rate_measured_per_s"] == pytest.approx(
@@ -101,13 +106,7 @@ def test_open_loop_growth_rate_is_the_linearization(paper_model):
 
 
 def test_the_cli_runs_the_paper_benchmark():
-    proc = subprocess.run(
-        [sys.executable, "-m", "ropearm", "simulate", "--example", "2", "--json",
-         "--no-progress"],
-        capture_output=True, text=True, timeout=600,
-    )  # fmt: skip
-    assert proc.returncode == 0, proc.stderr
-    out = json.loads(proc.stdout)
+    out = simulate_example_json("2")
     assert out["steps"] == 1000 and out["dt"] == 0.1 and not out["diverged"]
     assert out["min_tension_n"] >= 10.0
     assert max(out["max_rel_err_linear_momentum"], out["max_rel_err_angular_momentum"]) < 1e-5
