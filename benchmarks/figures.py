@@ -87,6 +87,7 @@ BENCHMARKS = {
     "bench_service": Benchmark("bench_service.py", False, run_here=False),
     "bench_web": Benchmark("bench_web.py", True),
     "bench_control": Benchmark("bench_control.py", True),
+    "bench_plan": Benchmark("bench_plan.py", True),
     "bench_sweep": Benchmark("bench_sweep.py", False, slow=True, parse=parse_sweep),
 }
 
@@ -140,6 +141,15 @@ def _viewer(f: dict) -> str:
             f"{_g(f['update_no_browser_median_ms'])} ms without a browser"
         )
     return f"{_g(f['update_browser_median_ms'])} ms median, p95 {_g(f['update_browser_p95_ms'])} ms"
+
+
+def _plan_row(p: dict) -> str:
+    ratio = p["naive"]["residual_vibration_j"] / p["plan"]["residual_vibration_j"]
+    turn = [p[k]["platform_attitude_change_rad"] * 1e3 for k in ("plan", "naive")]
+    return (
+        f"{_g(p['solve_s'])} s ({p['iterations']} iterations); {_g(ratio)} x less; "
+        f"{_g(turn[0], 3)} vs {_g(turn[1], 3)} mrad"
+    )
 
 
 ROWS = [
@@ -243,6 +253,13 @@ ROWS = [
         "bench_control",
         lambda f: f"{_g(f['linearize_elastic_s'] * 1e3)} / {_g(f['linearize_rigid_s'] * 1e3)} ms",
         "<= 0.5 s",
+    ),
+    Row(
+        "plan: paper arm, tip 0.3 m off axis in 10 s (IPOPT, 20 intervals): solve; replay "
+        "vs naive ramps: residual vibration, platform turn",
+        "bench_plan",
+        lambda f: _plan_row(f["paper"]),
+        "< 60 s",
     ),
     Row(
         "rigid-connecting, 100 s at 0.9 x its RK4 bound: CPU; momentum drift (relative)",

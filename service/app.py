@@ -75,8 +75,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         title="ropearm",
         version=ropearm.__version__,
         lifespan=lifespan,
-        description="Simulation, vibration and step-size analyses and FMUs of "
-        "rope-driven hyper-redundant space manipulators. SI units.",
+        description="Simulation, vibration and step-size analyses, planned manoeuvres and "
+        "FMUs of rope-driven hyper-redundant space manipulators. SI units.",
     )
     app.state.ctx = ServiceContext(settings, store, executor)
     app.state.store, app.state.executor, app.state.settings = store, executor, settings

@@ -106,8 +106,12 @@ class HostCheck:
         return await self.app(scope, receive, send)
 
 
-#: paths whose routes negotiate their own media types (results, FMUs) or serve HTML
-NEGOTIATED_PATHS = re.compile(r"^(/v1/(simulations|sweeps)/[^/]+/result|/v1/fmus|/docs.*|/redoc)$")
+#: paths whose routes negotiate their own media types (results, a plan's replays and FMU
+#: input file, FMUs) or serve HTML
+NEGOTIATED_PATHS = re.compile(
+    r"^(/v1/(simulations|sweeps)/[^/]+/result|/v1/plans/[^/]+/(replay/[^/]+|fmu_inputs\.csv)"
+    r"|/v1/fmus|/docs.*|/redoc)$"
+)
 JSON_MEDIA = ["application/json", MEDIA_TYPE]
 
 
@@ -132,11 +136,11 @@ class AcceptCheck:
 
 
 class StatusFastPath:
-    """``GET /v1/simulations/<id>`` and ``GET /v1/sweeps/<id>``, the routes pollers call
-    most, answered in pure ASGI (behind the Host, token and body checks, before Starlette's
-    routing and FastAPI's request handling): the same bytes as the routes themselves
-    (``status_answer``), at less cost per request, which shows for clients that open a new
-    connection for every poll."""
+    """``GET /v1/simulations/<id>``, ``GET /v1/sweeps/<id>`` and ``GET /v1/plans/<id>``, the
+    routes pollers call most, answered in pure ASGI (behind the Host, token and body checks,
+    before Starlette's routing and FastAPI's request handling): the same bytes as the routes
+    themselves (``status_answer``), at less cost per request, which shows for clients that
+    open a new connection for every poll."""
 
     def __init__(self, app, answer) -> None:
         self.app, self.answer = app, answer
@@ -145,7 +149,7 @@ class StatusFastPath:
         if scope["type"] == "http" and scope["method"] == "GET":
             found = STATUS_PATH.match(scope["path"])
             if found is not None:
-                kind = "simulation" if found.group(1) == "simulations" else "sweep"
+                kind = STATUS_KINDS[found.group(1)]
                 host = next((v for k, v in scope["headers"] if k == b"host"), b"").decode()
                 base = f"{scope.get('scheme', 'http')}://{host}{scope.get('root_path', '')}/"
                 status, body = self.answer(kind, found.group(2), base)
@@ -164,4 +168,5 @@ class StatusFastPath:
         return await self.app(scope, receive, send)
 
 
-STATUS_PATH = re.compile(r"^/v1/(simulations|sweeps)/([0-9a-fA-F-]{36})$")
+STATUS_PATH = re.compile(r"^/v1/(simulations|sweeps|plans)/([0-9a-fA-F-]{36})$")
+STATUS_KINDS = {"simulations": "simulation", "sweeps": "sweep", "plans": "plan"}

@@ -13,7 +13,7 @@ from .problems import FieldProblem, Problem
 from .schemas import REFERENCED
 
 #: request bodies whose ``model`` field is a full model description
-MODEL_BODIES = ("SimulationJob", "ModalJob", "StabilityJob", "LinearizeJob")
+MODEL_BODIES = ("SimulationJob", "ModalJob", "StabilityJob", "LinearizeJob", "PlanJob")
 #: answers every route can give: an Accept without JSON, a foreign Host, a server bug (and
 #: a wrong token, but on the open paths)
 EVERYWHERE = (406, 421, 500)
@@ -24,6 +24,50 @@ PRESET_OR_MODEL = {
         "required": ["preset", "model"],
         "properties": {"preset": {"type": "string"}, "model": {"type": "object"}},
     }
+}
+#: a plan's goal: exactly one of a tip position and the bending of every group (the ranges
+#: and the number of groups are checked at submission, 422 naming the field)
+NUMBERS = {"type": "array", "items": {"type": "number"}}
+PLAN_GOAL = {
+    "oneOf": [
+        {
+            "type": "object",
+            "required": ["tip_position_m"],
+            "additionalProperties": False,
+            "properties": {
+                "tip_position_m": {
+                    **NUMBERS,
+                    "minItems": 3,
+                    "maxItems": 3,
+                    "description": "[x, y, z] of the tip in the platform frame (m)",
+                }
+            },
+        },
+        {
+            "type": "object",
+            "required": ["group_bending_rad"],
+            "additionalProperties": False,
+            "properties": {
+                "group_bending_rad": {
+                    "type": "array",
+                    "minItems": 1,
+                    "items": {**NUMBERS, "minItems": 2, "maxItems": 2},
+                    "description": "[alpha, beta] total bending (rad) of every group",
+                }
+            },
+        },
+    ]
+}
+#: the example of a plan body, in place of its properties' examples (which together make a
+#: plan of the paper preset that takes a minute or more, for clients and test tools that try
+#: the examples): a short manoeuvre of the small preset, planned and replayed in seconds
+PLAN_EXAMPLE = {
+    "preset": "small",
+    "goal": {"group_bending_rad": [[0.1, 0.0], [0.05, 0.02]]},
+    "duration_s": 1.0,
+    "intervals": 6,
+    "weights": {"attitude_end": 0.0, "attitude_path": 0.0},
+    "settle_s": 0.2,
 }
 PRESET_DOC = (
     "a shipped preset by name (GET /v1/presets); when neither preset nor model is given, "
@@ -80,6 +124,15 @@ def _request_rules(schemas: dict) -> None:
             continue
         body.update(PRESET_OR_MODEL)
         body["properties"]["preset"]["description"] = PRESET_DOC
+    plan = schemas.get("PlanJob")
+    if plan is not None and "goal" in plan.get("properties", {}):
+        goal = plan["properties"]["goal"]
+        goal.pop("additionalProperties", None)
+        goal.pop("type", None)
+        goal.update(PLAN_GOAL)
+        for prop in plan["properties"].values():
+            prop.pop("examples", None)
+        plan["examples"] = [PLAN_EXAMPLE]
 
 
 def openapi_document(app: FastAPI) -> dict:

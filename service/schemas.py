@@ -53,6 +53,87 @@ class SweepSummary(BaseModel):
     executor: str = Field(description="the Dask cluster that ran it")
 
 
+class PlanLimitViolations(BaseModel):
+    """How far the plan goes past its limits on its fine grid (0: within them)."""
+
+    model_config = OPEN
+
+    tension: float | None = Field(description="N past [tension_min_n, tension_max_n]")
+    motor_speed: float | None = Field(description="m/s past motor_speed_m_s")
+    motor_accel: float | None = Field(description="m/s^2 past motor_accel_m_s2")
+
+
+class PlanReplayFigures(BaseModel):
+    """The figures of one replay on the elastic model (null where the replay diverged)."""
+
+    model_config = OPEN
+
+    tip_error_m: float | None = Field(description="distance of the tip from the goal at the end")
+    platform_attitude_change_rad: float | None = Field(
+        description="rotation of the free-floating platform at the end"
+    )
+    residual_vibration_j: float | None = Field(
+        description="mechanical energy above the rest state at the end"
+    )
+    min_tension_n: float | None
+    max_tension_n: float | None
+
+
+class PlanSummary(BaseModel):
+    """The figures of a plan job: IPOPT's run, the limit violations and, when the plan was
+    replayed, the figures of the plan's replay and of the naive schedule's (null without a
+    replay: replay false, or IPOPT failed)."""
+
+    model_config = OPEN
+
+    ipopt_status: str = Field(description="IPOPT's return status, e.g. Solve_Succeeded")
+    solve_s: float | None = Field(description="IPOPT's wall time (s)")
+    iterations: int = Field(description="IPOPT iterations")
+    objective: float | None = Field(description="the objective at the end")
+    limit_violations: PlanLimitViolations
+    plan: PlanReplayFigures | None = Field(description="the replay of the plan")
+    naive: PlanReplayFigures | None = Field(
+        description="the replay of the naive schedule (same end, no planning)"
+    )
+
+
+class PlanIpopt(BaseModel):
+    """IPOPT's run of a plan (``ipopt`` of the plan document)."""
+
+    model_config = OPEN
+
+    status: str
+    success: bool
+    iterations: int
+    objective: float | None
+    constraint_violation: float | None
+    solve_s: float | None
+
+
+class PlanDocument(BaseModel):
+    """The plan document (``ropearm plan`` writes the same file): ``inputs`` is a simulation
+    job's ``inputs`` (POST it as /v1/simulations ``inputs``, with the same model, to run
+    the plan), ``predicted`` the planned trajectory, ``ipopt`` the solver's run, ``replay``
+    (when the plan was replayed) the replay figures."""
+
+    model_config = ConfigDict(extra="allow")
+
+    kind: Literal["ropearm-plan"]
+    goal: dict[str, Any]
+    duration_s: float
+    inputs: dict[str, Any] = Field(description="drive laws: a simulation job's inputs")
+    predicted: dict[str, Any] = Field(
+        description="the planned trajectory: times_s, group_bending_rad, "
+        "platform_attitude_rad, tension_n, tip_position_m, l_drive_m"
+    )
+    naive_bending_rad: list[Any]
+    limits: dict[str, float | None]
+    ipopt: PlanIpopt
+    replay: dict[str, Any] | None = Field(
+        None, description="the replay figures (key absent without a replay)"
+    )
+
+
 class SimulationResultJSON(BaseModel):
     """A result as JSON: every state block and output block sampled at ``times_s``
     (``states[name][k]`` is the value of the block at sample k: a number or a nested list);
@@ -170,7 +251,7 @@ class Health(BaseModel):
 BINARY_SCHEMA = {"type": "string", "format": "binary"}
 TEXT_SCHEMA = {"type": "string"}
 #: the models referenced by hand in route documentation (added to the document's components)
-REFERENCED = (SimulationResultJSON, SweepRows)
+REFERENCED = (SimulationResultJSON, SweepRows, PlanDocument)
 
 
 def ref(model: type[BaseModel]) -> dict:

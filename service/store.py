@@ -2,8 +2,8 @@
 
 Every write is a short transaction, so the API process and the job processes can share the
 database. Result files are written to a temporary name and renamed into place, so a result
-that exists is complete. After a restart, simulations that were ``running`` are marked
-``failed`` with the reason ``interrupted by restart``, sweeps that were running are queued
+that exists is complete. After a restart, simulations (and plans) that were ``running`` are
+marked ``failed`` with the reason ``interrupted by restart``, sweeps that were running are queued
 again (they resume from their journal), and ``queued`` jobs stay queued (they run again);
 finished jobs and their results are untouched.
 """
@@ -39,16 +39,20 @@ CREATE TABLE IF NOT EXISTS jobs (
     t_end REAL NOT NULL DEFAULT 0,
     error TEXT,
     summary TEXT,
-    label TEXT NOT NULL DEFAULT ''
+    label TEXT NOT NULL DEFAULT '',
+    detail TEXT
 );
 CREATE INDEX IF NOT EXISTS jobs_status ON jobs(status, created);
 """
 #: columns added after the first release, for databases made before them
-MIGRATIONS = {"label": "ALTER TABLE jobs ADD COLUMN label TEXT NOT NULL DEFAULT ''"}
+MIGRATIONS = {
+    "label": "ALTER TABLE jobs ADD COLUMN label TEXT NOT NULL DEFAULT ''",
+    "detail": "ALTER TABLE jobs ADD COLUMN detail TEXT",
+}
 # every column but the spec: what status views and lists read
 VIEW_COLUMNS = (
     "id, kind, status, idempotency_key, created, started, finished, progress, sim_time, "
-    "t_end, error, summary, label"
+    "t_end, error, summary, label, detail"
 )
 
 
@@ -134,12 +138,18 @@ class JobStore:
             )
 
     def list(
-        self, status: str | None, offset: int, limit: int, kind: str | None = "simulation"
+        self,
+        status: str | None,
+        offset: int,
+        limit: int,
+        kind: str | tuple[str, ...] | None = "simulation",
     ) -> tuple[list[dict], int]:
-        """Jobs of ``kind`` (None: every kind), newest first, optionally of one status; and
-        how many match."""
+        """Jobs of ``kind`` (a tuple: of any of those kinds; None: every kind), newest first,
+        optionally of one status; and how many match."""
         conds, args = [], []
-        if kind is not None:
+        if isinstance(kind, tuple):
+            conds, args = [f"kind IN ({','.join('?' * len(kind))})"], list(kind)
+        elif kind is not None:
             conds, args = ["kind = ?"], [kind]
         if status:
             conds, args = [*conds, "status = ?"], [*args, status]
@@ -206,11 +216,27 @@ class JobStore:
             )
             return cur.rowcount == 1
 
-    def set_progress(self, job_id: str, fraction: float, sim_time: float) -> None:
+    def set_progress(
+        self,
+        job_id: str,
+        fraction: float,
+        sim_time: float | None = None,
+        detail: dict | None = None,
+    ) -> None:
+        """A running job's progress: ``fraction`` done, and (each when given) ``sim_time``
+        (simulated time, or a sweep's tasks done) and ``detail`` (a JSON object: what a
+        plan job reports of its stage, e.g. the IPOPT iteration)."""
+        fields, args = ["progress = ?"], [fraction]
+        if sim_time is not None:
+            fields.append("sim_time = ?")
+            args.append(sim_time)
+        if detail is not None:
+            fields.append("detail = ?")
+            args.append(json.dumps(json_safe(detail)))
         with self._connect() as db:
             db.execute(
-                "UPDATE jobs SET progress = ?, sim_time = ? WHERE id = ? AND status = 'running'",
-                (fraction, sim_time, job_id),
+                f"UPDATE jobs SET {', '.join(fields)} WHERE id = ? AND status = 'running'",
+                [*args, job_id],
             )
 
     def recover(self) -> int:
@@ -230,13 +256,14 @@ class JobStore:
 
     def files_of(self, job_id: str) -> list[Path]:
         """Every file or folder a job may leave (results, partial results, analyses, FMUs,
-        a sweep's folder)."""
+        a sweep's folder, a plan's folder)."""
         return [
             self.result_path(job_id),
             self.partial_path(job_id),
             self.output_path(job_id, ".json"),
             self.output_path(job_id, ".fmu"),
             self.data_dir / "sweeps" / job_id,
+            self.data_dir / "plans" / job_id,
         ]
 
     def remove_files(self, job_id: str) -> None:
@@ -304,4 +331,6 @@ class JobStore:
         if "spec" in d:
             d["spec"] = json.loads(d["spec"])
         d["summary"] = json.loads(d["summary"]) if d["summary"] else None
+        if "detail" in d:
+            d["detail"] = json.loads(d["detail"]) if d["detail"] else None
         return d

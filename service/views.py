@@ -8,11 +8,12 @@ from typing import Literal
 
 from pydantic import BaseModel, Field
 
-from .schemas import ANSWERED, SimulationSummary, SweepSummary
+from .schemas import ANSWERED, PlanSummary, SimulationSummary, SweepSummary
 
 Status = Literal["queued", "running", "succeeded", "failed", "cancelled"]
+PlanStage = Literal["build", "plan", "replay"]
 #: collection URL of each job kind that has one
-COLLECTIONS = {"simulation": "simulations", "sweep": "sweeps"}
+COLLECTIONS = {"simulation": "simulations", "sweep": "sweeps", "plan": "plans"}
 
 
 class JobView(BaseModel):
@@ -79,6 +80,61 @@ class SweepList(BaseModel):
     items: list[SweepView]
 
 
+class PlanView(BaseModel):
+    """A plan job's status (every key always there; null where it says so): while it runs,
+    its stage and the last IPOPT iteration; once it has finished, its summary. Times are
+    Unix seconds (UTC)."""
+
+    model_config = ANSWERED
+
+    id: str = Field(description="random UUID of the plan job")
+    kind: Literal["plan"] = "plan"
+    status: Status
+    progress: float = Field(
+        ge=0.0,
+        le=1.0,
+        description="fraction of the current stage done: of the model build; of max_iter "
+        "IPOPT iterations while planning (IPOPT usually converges sooner); of the replayed "
+        "time; 1 once the job has succeeded",
+    )
+    stage: PlanStage | None = Field(
+        None,
+        description="what the job is doing: build (the model), plan (IPOPT), replay (the "
+        "plan and the naive schedule on the elastic model); null before it has reported; "
+        "the last stage reached once it has finished",
+    )
+    iteration: int | None = Field(
+        None, ge=0, description="the last IPOPT iteration reported (of the current IPOPT stage)"
+    )
+    objective: float | None = Field(None, description="IPOPT's objective at that iteration")
+    constraint_violation: float | None = Field(
+        None, ge=0.0, description="IPOPT's constraint violation at that iteration"
+    )
+    error: str | None = Field(
+        None,
+        description="why the job failed ('IPOPT: <status>' when IPOPT did not converge; "
+        "'field: reason' for a bad field, e.g. an unreachable goal) or was cancelled",
+    )
+    created: float
+    started: float | None = None
+    finished: float | None = None
+    summary: PlanSummary | None = Field(
+        None,
+        description="IPOPT's status and figures, the limit violations and (when replayed) "
+        "the figures of both replays; also of a plan whose IPOPT run failed",
+    )
+    url: str = Field(description="this plan job's status URL")
+
+
+class PlanList(BaseModel):
+    model_config = ANSWERED
+
+    total: int = Field(ge=0)
+    offset: int = Field(ge=0)
+    limit: int = Field(ge=1)
+    items: list[PlanView]
+
+
 def job_url(base_url: str, job: dict) -> str:
     return f"{base_url.rstrip('/')}/v1/{COLLECTIONS.get(job['kind'], 'jobs')}/{job['id']}"
 
@@ -122,4 +178,23 @@ def sweep_view(job: dict, base_url: str) -> dict:
     }
 
 
-VIEWS = {"simulation": simulation_view, "sweep": sweep_view}
+def plan_view(job: dict, base_url: str) -> dict:
+    """The :class:`PlanView` of a store row (its progress ``detail``: stage, iteration,
+    objective, violation; the replay figures null in a summary without a replay)."""
+    common = _common(job, base_url)
+    del common["eta_s"]  # IPOPT's iterations give no estimate of the time left
+    detail = job.get("detail") or {}
+    summary = job["summary"]
+    if summary is not None:
+        summary = {"plan": None, "naive": None, **summary}
+    return {
+        **common,
+        "summary": summary,
+        "stage": detail.get("stage"),
+        "iteration": detail.get("iteration"),
+        "objective": detail.get("objective"),
+        "constraint_violation": detail.get("constraint_violation"),
+    }
+
+
+VIEWS = {"simulation": simulation_view, "sweep": sweep_view, "plan": plan_view}

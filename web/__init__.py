@@ -4,17 +4,19 @@ Public API (Viser is imported only when a viewer or an export is made)::
 
     from ropearm.web import main, start_viewer
     main(["run.npz", "--port", "8080"])            # `ropearm view run.npz`
+    main(["plan_dir", "--port", "8080"])           # `ropearm view PLAN_DIR`: two arms
     handle = start_viewer(source, port=8080)       # for `ropearm serve`; handle.stop()
 
-``source`` is a :class:`JobSource` (``list_jobs()``, ``load(job_id)``), a result path or a
-:class:`ropearm.SimulationResult`. See docs/viewer.md.
+``source`` is a :class:`JobSource` (``list_jobs()``, ``load(job_id)``), a result path, a
+plan directory (or its plan.json) or a :class:`ropearm.SimulationResult`. See
+docs/viewer.md.
 """
 
 from __future__ import annotations
 
 from typing import TYPE_CHECKING, Any
 
-from .sources import CallableJobSource, FileSource, JobSource, ResultFilesSource
+from .sources import CallableJobSource, FileSource, JobSource, PlanSource, ResultFilesSource
 
 if TYPE_CHECKING:
     from .app import ViewerHandle
@@ -23,6 +25,7 @@ __all__ = [
     "CallableJobSource",
     "FileSource",
     "JobSource",
+    "PlanSource",
     "ResultFilesSource",
     "main",
     "start_viewer",

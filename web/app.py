@@ -34,10 +34,12 @@ from .address import check_bindable, check_host, check_port
 from .camera import CAMERA_DIRECTIONS, camera_pose, follow_pose
 from .console import quiet
 from .guard import ViewerGuard, guarded_viser
+from .plan_files import PlanReplays, is_plan_path
+from .plan_run import PlanRun
 from .playback import Ticker
 from .run import LoadedRun
 from .session import Session, first_playable
-from .sources import FINISHED, POLL_S, FileSource, JobSource
+from .sources import FINISHED, POLL_S, FileSource, JobSource, PlanSource
 
 __all__ = [
     "CAMERA_DIRECTIONS",
@@ -53,29 +55,33 @@ __all__ = [
 
 
 class MemorySource:
-    """A :class:`JobSource` of results held in memory (``start_viewer(result)``)."""
+    """A :class:`JobSource` of results (or plans) held in memory (``start_viewer(result)``)."""
 
-    def __init__(self, results: dict[str, SimulationResult]) -> None:
+    def __init__(self, results: dict[str, SimulationResult | PlanReplays]) -> None:
         self.results = dict(results)
 
     def list_jobs(self) -> list[dict[str, Any]]:
         return [{"id": k, "status": "succeeded", "progress": 1.0, "label": k} for k in self.results]
 
-    def load(self, job_id: str) -> SimulationResult | None:
+    def load(self, job_id: str) -> SimulationResult | PlanReplays | None:
         return self.results.get(job_id)
 
 
 def as_source(source: Any) -> JobSource:
     """``source`` as a :class:`JobSource`: a result path (checked to be a readable ropearm
-    result, :class:`ValueError` otherwise), a :class:`~ropearm.SimulationResult` or a
+    result, :class:`ValueError` otherwise), a plan directory or its ``plan.json`` (checked
+    likewise, :func:`~ropearm.web.plan_files.check_plan`), a
+    :class:`~ropearm.SimulationResult`, a :class:`~ropearm.web.plan_files.PlanReplays` or a
     :class:`JobSource` itself; anything else is a :class:`TypeError` naming ``source``."""
     if isinstance(source, SimulationResult):
         return MemorySource({"result": source})
+    if isinstance(source, PlanReplays):
+        return MemorySource({source.path.name or "plan": source})
     if isinstance(source, str | Path):
-        return FileSource(source)
+        return PlanSource(source) if is_plan_path(source) else FileSource(source)
     if not isinstance(source, JobSource):
         raise TypeError(
-            "source: must be a JobSource (list_jobs, load), a SimulationResult or a path"
+            "source: must be a JobSource (list_jobs, load), a SimulationResult, a plan or a path"
         )
     return source
 
@@ -116,11 +122,11 @@ class Viewer:
         import viser
 
         self.source = source
-        self.multi_job = not isinstance(source, FileSource | MemorySource) or (
+        self.multi_job = not isinstance(source, FileSource | PlanSource | MemorySource) or (
             len(source.list_jobs()) > 1
         )
         self._lock = threading.Lock()
-        self._runs: collections.OrderedDict[str, tuple[SimulationResult, LoadedRun]] = (
+        self._runs: collections.OrderedDict[str, tuple[Any, LoadedRun | PlanRun]] = (
             collections.OrderedDict()
         )
         self.sessions: dict[int, Session] = {}
@@ -186,8 +192,9 @@ class Viewer:
         with self._lock:
             return next((j["id"] for j in self.jobs if self.job_label(j) == label), None)
 
-    def load_run(self, job_id: str) -> LoadedRun | None:
-        """The loaded run of a job (cached per result object), or None if it has none."""
+    def load_run(self, job_id: str) -> LoadedRun | PlanRun | None:
+        """The loaded run of a job (cached per result object), or None if it has none; for
+        a plan (the source gives its :class:`PlanReplays`), its :class:`PlanRun`."""
         res = self.source.load(job_id)
         if res is None:
             return None
@@ -197,13 +204,17 @@ class Viewer:
                 self._runs.move_to_end(job_id)
                 return hit[1]
         job = self.job(job_id)
-        complete = not res.metadata.get("partial") and (
-            job is None or job.get("status") in FINISHED
-        )
+        finished = job is None or job.get("status") in FINISHED
         label = (job or {}).get("label") or job_id
-        if isinstance(self.source, FileSource):
+        if isinstance(self.source, FileSource | PlanSource):
             label = self.source.path.name
-        run = LoadedRun.from_result(res, label=str(label), complete=complete)
+        if isinstance(res, PlanReplays):
+            run: LoadedRun | PlanRun = PlanRun.from_replays(
+                res, label=str(label), complete=finished
+            )
+        else:
+            complete = not res.metadata.get("partial") and finished
+            run = LoadedRun.from_result(res, label=str(label), complete=complete)
         with self._lock:
             self._runs[job_id] = (res, run)
             while len(self._runs) > 4:
@@ -298,7 +309,7 @@ class ViewerHandle:
 
 
 def start_viewer(
-    source: JobSource | SimulationResult | str | Path,
+    source: JobSource | SimulationResult | PlanReplays | str | Path,
     *,
     host: str = "127.0.0.1",
     port: int = 8080,
@@ -314,7 +325,9 @@ def start_viewer(
     or not there is a token (:mod:`ropearm.web.guard`).
 
     ``source``: a :class:`~ropearm.web.sources.JobSource` (for example the service's jobs,
-    ``ropearm.service.viewer_source.viewer_source(store)``), a result file path or a
+    ``ropearm.service.viewer_source.viewer_source(store)``), a result file path, a plan
+    (its directory, its ``plan.json`` or its :class:`~ropearm.web.plan_files.PlanReplays`:
+    two arms, the plan's and the naive schedule's, and the Plan tab) or a
     :class:`~ropearm.SimulationResult`. Binds ``host`` (loopback by default) and ``port``
     (``port=0``: any free one, see ``handle.port``). Every argument is checked before
     anything is bound: a bad ``source`` is a :class:`TypeError` or :class:`ValueError`

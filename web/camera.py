@@ -24,6 +24,15 @@ def camera_pose(run: LoadedRun, view: str, fov_rad: float) -> tuple[np.ndarray, 
     """(position, look_at) in the world frame (m) of a preset view (a key of
     :data:`CAMERA_DIRECTIONS`) of the whole run; ``fov_rad``: vertical field of view (rad)."""
     centre, radius = run.centre_and_radius()
+    return pose_around(centre, radius, view, fov_rad)
+
+
+def pose_around(
+    centre: np.ndarray, radius: float, view: str, fov_rad: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """(position, look_at) in the world frame (m) of a preset view of a sphere (``centre``,
+    m; ``radius``, m): for example both arms of a plan side by side."""
+    centre = np.asarray(centre, dtype=float)
     dist = 1.25 * radius / np.sin(0.5 * fov_rad)
     d = CAMERA_DIRECTIONS[view]
     return centre + dist * d / np.linalg.norm(d), centre

@@ -1,4 +1,10 @@
-"""``ropearm view RESULT.npz``: serve the viewer for a saved run, or export it.
+"""``ropearm view RESULT.npz`` or ``ropearm view PLAN_DIR``: serve the viewer for a saved
+run or a plan, or export it.
+
+A plan (its directory, or its ``plan.json``: :func:`~ropearm.web.plan_files.is_plan_path`)
+is shown as two arms, the plan's replay and the naive schedule's, on one timeline, with the
+Plan tab; its exports show the plan's replay with the naive arm as a translucent magenta
+ghost.
 
 Exit status: 0 on success and after SIGTERM / SIGINT (the server stops cleanly), 2 for a
 bad argument (the message names it), 1 if an export fails.
@@ -23,20 +29,30 @@ from ropearm.net import is_loopback
 from .address import check_bindable, check_host, check_port
 
 EPILOG = """\
+RUN is a result file (RESULT.npz, from `simulate --out`) or a plan (PLAN_DIR, the directory
+`ropearm plan` writes, or its plan.json): a plan shows two arms, the plan's replay and the
+naive schedule's (translucent magenta), on one timeline, with a Plan tab comparing them.
+
 With --export-html / --export-png / --export-gif the files are written and the command
 exits (add --serve to serve afterwards). The HTML file is a standalone playback (no
-network needed); PNG and GIF are rendered with matplotlib, without a browser.
+network needed); PNG and GIF are rendered with matplotlib, without a browser. A plan's
+exports show the plan's replay with the naive arm as a ghost.
 """
 
 
 def parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(
         prog="ropearm view",
-        description="Browser viewer of a saved run: 3D playback, mode shapes, plots.",
+        description="Browser viewer of a saved run or plan: 3D playback, mode shapes, plots.",
         epilog=EPILOG,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    ap.add_argument("result", metavar="RESULT.npz", help="a result saved by `simulate --out`")
+    ap.add_argument(
+        "result",
+        metavar="RUN",
+        help="a result saved by `simulate --out` (RESULT.npz), or a plan: PLAN_DIR or its "
+        "plan.json",
+    )
     ap.add_argument("--host", default="127.0.0.1", help="address to bind (default 127.0.0.1)")
     ap.add_argument("--port", type=int, default=8080, help="port (default 8080; 0: any free)")
     ap.add_argument("--export-html", metavar="FILE.html", help="write a standalone playback")
@@ -118,9 +134,11 @@ def _main(argv: list[str] | None, stop: threading.Event) -> int:
     err = sys.stderr
     try:
         _check_args(args)
-        from .sources import FileSource, load_result
+        from .plan_files import is_plan_path, load_plan
+        from .sources import FileSource, PlanSource, load_result
 
-        result = load_result(args.result, "RESULT")
+        is_plan = is_plan_path(args.result)
+        loaded = load_plan(args.result, "PLAN") if is_plan else load_result(args.result, "RESULT")
     except ValueError as exc:
         print(f"ropearm view: error: {exc}", file=err)
         return 2
@@ -139,16 +157,29 @@ def _main(argv: list[str] | None, stop: threading.Event) -> int:
         from .run import LoadedRun
 
         try:
-            run = LoadedRun.from_result(result, label=Path(args.result).name)
+            ghost = None
+            if is_plan:  # the plan's replay, the naive one as its ghost
+                name = loaded.path.resolve().name
+                run = LoadedRun.from_result(loaded.plan, label=f"{name} (plan replay)")
+                ghost = LoadedRun.from_result(loaded.naive, label=f"{name} (naive replay)")
+            else:
+                run = LoadedRun.from_result(loaded, label=Path(args.result).name)
             if args.export_html is not None:
-                export_html(run, args.export_html, fps=args.fps or 30.0, speed=args.speed)
+                export_html(
+                    run, args.export_html, fps=args.fps or 30.0, speed=args.speed, ghost=ghost
+                )
                 print(f"ropearm view: wrote {args.export_html}")
             if args.export_png is not None:
-                export_png(run, args.export_png, t=args.time, size=args.size)
+                export_png(run, args.export_png, t=args.time, size=args.size, ghost=ghost)
                 print(f"ropearm view: wrote {args.export_png}")
             if args.export_gif is not None:
                 export_gif(
-                    run, args.export_gif, fps=args.fps or 15.0, speed=args.speed, size=args.size
+                    run,
+                    args.export_gif,
+                    fps=args.fps or 15.0,
+                    speed=args.speed,
+                    size=args.size,
+                    ghost=ghost,
                 )
                 print(f"ropearm view: wrote {args.export_gif}")
         except ImportError as exc:
@@ -168,14 +199,14 @@ def _main(argv: list[str] | None, stop: threading.Event) -> int:
                 "authentication; anyone who can reach this address can see the run",
                 file=err,
             )
-        handle = start_viewer(FileSource(args.result), host=args.host, port=args.port)
+        source = PlanSource(args.result) if is_plan else FileSource(args.result)
+        handle = start_viewer(source, host=args.host, port=args.port)
     except (OSError, ValueError) as exc:
         print(f"ropearm view: error: {exc}", file=err)
         return 2
     try:
-        print(
-            f"ropearm view: {Path(args.result).name} at {handle.url} (Ctrl+C to stop)", flush=True
-        )
+        what = f"plan {source.path.name}" if is_plan else Path(args.result).name
+        print(f"ropearm view: {what} at {handle.url} (Ctrl+C to stop)", flush=True)
         while not stop.wait(0.5):
             pass
     finally:

@@ -16,6 +16,11 @@
 Every export checks its arguments (frame rate, speed, frame count, size, time, the output
 path) before it renders anything or starts the private server of the HTML recording.
 
+Every export takes an optional ``ghost``: a second run drawn translucent magenta at the
+frame of the same simulated time, beside the first (for a plan, its naive replay beside the
+plan's replay, as in the viewer's default "side by side" layout,
+:mod:`ropearm.web.plan_scene`; ``ropearm view PLAN_DIR --export-...`` does this).
+
 MP4 is not offered: it needs an ffmpeg binary, which ropearm does not depend on.
 """
 
@@ -28,7 +33,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .camera import camera_pose
+from .camera import pose_around
 from .console import quiet
 from .run import LoadedRun
 
@@ -101,14 +106,17 @@ def export_html(
     fps: float = HTML_FPS,
     speed: float = 1.0,
     max_frames: int = HTML_MAX_FRAMES,
+    ghost: LoadedRun | None = None,
 ) -> str:
     """A standalone HTML playback of ``run`` at ``speed`` x real time (``fps`` frames per
-    second of playback, at most ``max_frames``); written to ``path`` if given. The arguments
-    are checked (:class:`ValueError` naming one) before the recording server starts."""
+    second of playback, at most ``max_frames``), with ``ghost`` (module docstring); written
+    to ``path`` if given. The arguments are checked (:class:`ValueError` naming one) before
+    the recording server starts."""
     check_playback(fps, speed, max_frames)
     out = None if path is None else check_out_path(path)
     import viser
 
+    from .plan_scene import NaiveArm
     from .scene import ArmScene, add_reference
 
     frames = playback_frames(run, fps, speed, max_frames)
@@ -118,8 +126,12 @@ def export_html(
     try:
         server.gui.configure_theme(show_share_button=False)
         scene = ArmScene(server.scene, run)
+        second = NaiveArm(server.scene, ghost, run) if ghost is not None else None
         add_reference(server.scene, run)
-        pos, look = camera_pose(run, "iso", np.radians(75.0))
+        centre, radius = run.centre_and_radius()
+        if second is not None:  # side by side: frame both
+            centre, radius = second.framing(centre, radius)
+        pos, look = pose_around(centre, radius, "iso", np.radians(75.0))
         server.initial_camera.position = tuple(float(v) for v in pos)
         server.initial_camera.look_at = tuple(float(v) for v in look)
         serializer = server.get_scene_serializer()
@@ -128,6 +140,8 @@ def export_html(
                 serializer.insert_sleep(step_s)
             with server.atomic():
                 scene.show_frame(int(i))
+                if second is not None:
+                    second.show_frame(ghost.frame_at(float(run.times[i])))
         text = serializer.as_html()
     finally:
         with quiet():  # "(viser) Server stopped"
@@ -168,18 +182,28 @@ def encode_gif(images: Sequence[np.ndarray], fps: float) -> bytes:
 
 # ---------------------------------------------------------------------- matplotlib
 class MatplotlibRenderer:
-    """An offscreen (Agg) 3D drawing of a run, redrawn per frame (for PNG and GIF)."""
+    """An offscreen (Agg) 3D drawing of a run, redrawn per frame (for PNG and GIF); with
+    ``ghost``, that run's links and joints too, translucent magenta, beside it (along x by
+    :func:`~ropearm.web.plan_scene.side_offset`)."""
 
-    def __init__(self, run: LoadedRun, size: tuple[int, int] = (960, 720)) -> None:
+    def __init__(
+        self,
+        run: LoadedRun,
+        size: tuple[int, int] = (960, 720),
+        ghost: LoadedRun | None = None,
+    ) -> None:
         from matplotlib.backends.backend_agg import FigureCanvasAgg
         from matplotlib.cm import ScalarMappable
         from matplotlib.colors import Normalize
         from matplotlib.figure import Figure
         from mpl_toolkits.mplot3d.art3d import Line3DCollection, Poly3DCollection
 
+        from .plan_scene import NAIVE_RGB, side_offset
         from .scene import GROUP_RGB, box_mesh
 
         self.run = run
+        self.ghost = ghost
+        self.ghost_offset = side_offset(run, ghost) if ghost is not None else np.zeros(3)
         dpi = 100
         self.fig = Figure(figsize=(size[0] / dpi, size[1] / dpi), dpi=dpi)
         self.canvas = FigureCanvasAgg(self.fig)
@@ -188,6 +212,9 @@ class MatplotlibRenderer:
         geom = run.geometry
         lo = np.minimum(run.bounds[0], run.platform_bounds[0] - 0.5 * geom.platform_box)
         hi = np.maximum(run.bounds[1], run.platform_bounds[1] + 0.5 * geom.platform_box)
+        if ghost is not None:
+            g_lo, g_hi = (b + self.ghost_offset for b in ghost.bounds)
+            lo, hi = np.minimum(lo, g_lo), np.maximum(hi, g_hi)
         centre, radius = 0.5 * (lo + hi), 0.5 * float(np.max(hi - lo))
         for set_lim, c in zip((ax.set_xlim, ax.set_ylim, ax.set_zlim), centre, strict=True):
             set_lim(c - radius, c + radius)
@@ -218,6 +245,14 @@ class MatplotlibRenderer:
         ax.add_collection3d(self.ropes, autolim=False)
         (self.joints,) = ax.plot([], [], [], "o", color="0.25", markersize=2.5, zorder=4)
         (self.tip,) = ax.plot([], [], [], "o", color="tab:red", markersize=5, zorder=5)
+        self.ghost_links = self.ghost_joints = None
+        if ghost is not None:
+            tint = (*(np.array(NAIVE_RGB) / 255.0), 0.55)
+            self.ghost_links = Line3DCollection(seg0, colors=[tint], linewidths=4.0, zorder=2)
+            ax.add_collection3d(self.ghost_links, autolim=False)
+            (self.ghost_joints,) = ax.plot(
+                [], [], [], "o", color=tint, markersize=3, zorder=4, label="naive"
+            )
         mappable = ScalarMappable(norm=Normalize(lo, hi), cmap="viridis")
         self.fig.colorbar(mappable, ax=ax, shrink=0.6, pad=0.1, label="rope tension (N)")
         self.title = ax.set_title("")
@@ -240,16 +275,29 @@ class MatplotlibRenderer:
         self.joints.set_data_3d(j[:, 0], j[:, 1], j[:, 2])
         tip = run.ball_pos[frame, -1].astype(float)
         self.tip.set_data_3d([tip[0]], [tip[1]], [tip[2]])
-        self.title.set_text(f"{run.label}   t = {run.times[frame]:.4f} s")
+        title = f"{run.label}   t = {run.times[frame]:.4f} s"
+        if self.ghost is not None:
+            g = self.ghost.frame_at(float(run.times[frame]))
+            ghost_pts = [self.ghost.body_pos[g, 1:], self.ghost.ball_pos[g, -1:]]
+            ends = np.concatenate(ghost_pts).astype(float) + self.ghost_offset
+            self.ghost_links.set_segments(np.stack([ends[:-1], ends[1:]], axis=1))
+            self.ghost_joints.set_data_3d(ends[:, 0], ends[:, 1], ends[:, 2])
+            title += "\n(magenta, beside it: the naive schedule)"
+        self.title.set_text(title)
         self.canvas.draw()
         return np.asarray(self.canvas.buffer_rgba())[..., :3].copy()
 
 
 def export_png(
-    run: LoadedRun, path: str | Path, *, t: float | None = None, size: tuple[int, int] = (960, 720)
+    run: LoadedRun,
+    path: str | Path,
+    *,
+    t: float | None = None,
+    size: tuple[int, int] = (960, 720),
+    ghost: LoadedRun | None = None,
 ) -> Path:
     """A PNG of the run at simulated time ``t`` (s; default: the last frame), ``size``
-    (width, height) in pixels."""
+    (width, height) in pixels, with ``ghost`` (module docstring)."""
     if t is not None and (isinstance(t, bool) or not isinstance(t, int | float)):
         raise ValueError(f"t: must be a time in s or None, got {t!r}")
     if t is not None and not math.isfinite(t):
@@ -257,7 +305,7 @@ def export_png(
     size = check_size(size)
     path = check_out_path(path)
     frame = run.n_frames - 1 if t is None else run.frame_at(t)
-    image = MatplotlibRenderer(run, size).draw(frame)
+    image = MatplotlibRenderer(run, size, ghost).draw(frame)
     path.write_bytes(encode_png(image))
     return path
 
@@ -270,16 +318,17 @@ def export_gif(
     speed: float = 1.0,
     max_frames: int = GIF_MAX_FRAMES,
     size: tuple[int, int] = (640, 480),
+    ghost: LoadedRun | None = None,
 ) -> Path:
     """An animated GIF of the playback at ``speed`` x real time, ``fps`` frames per second
     (at most ``max_frames``; a longer playback is sampled more coarsely), ``size`` (width,
-    height) in pixels."""
+    height) in pixels, with ``ghost`` (module docstring)."""
     check_playback(fps, speed, max_frames)
     size = check_size(size)
     path = check_out_path(path)
     frames = playback_frames(run, fps, speed, max_frames)
     step_s = run.duration / speed / max(len(frames) - 1, 1)
-    renderer = MatplotlibRenderer(run, size)
+    renderer = MatplotlibRenderer(run, size, ghost)
     images = [renderer.draw(int(i)) for i in frames]
     path.write_bytes(encode_gif(images, 1.0 / step_s if step_s > 0 else fps))
     return path

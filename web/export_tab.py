@@ -1,6 +1,7 @@
 """The Export tab: download a standalone HTML playback (:func:`ropearm.web.export.export_html`),
 a PNG of the current view or an animated GIF of the playback, both rendered by the browser
-(``client.get_render``)."""
+(``client.get_render``). For a plan, every export shows both arms (the HTML with the naive
+arm as the overlaid ghost; PNG and GIF as the browser draws them)."""
 
 from __future__ import annotations
 
@@ -60,7 +61,7 @@ class ExportTab:
             return
         self.status.content = "Writing the HTML playback ..."
         try:
-            text = export_html(run)
+            text = export_html(run, ghost=self.host.naive)
         except Exception as exc:
             self.status.content = f"HTML export failed: {html.escape(str(exc))}"
             return

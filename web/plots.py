@@ -40,10 +40,12 @@ CURSOR = {
 CURSOR_SCALE = {"auto": False, "range": (0.0, 1.0)}
 
 
-def _series(label: str, k: int, show: bool = True, dash: bool = False) -> dict[str, Any]:
+def _series(label: str, k: int | str, show: bool = True, dash: bool = False) -> dict[str, Any]:
+    """A uPlot series of colour ``PALETTE[k]`` (wrapping; or ``k`` itself, a CSS colour),
+    dashed or solid."""
     s: dict[str, Any] = {
         "label": label,
-        "stroke": PALETTE[k % len(PALETTE)],
+        "stroke": k if isinstance(k, str) else PALETTE[k % len(PALETTE)],
         "width": 1.5,
         "show": show,
         "points": {"show": False},
@@ -67,7 +69,10 @@ class TimeSeriesPlot:
         *,
         dashed: list[bool] | None = None,
         shown: list[bool] | None = None,
+        colors: list[int | str] | None = None,
     ) -> None:
+        """``colors``: the palette index (or CSS colour) of every series (default: 0, 1,
+        2, ...)."""
         self.idx = run.plot_indices()
         self.x = run.times[self.idx]
         self.y = np.asarray(values, dtype=float)[self.idx]
@@ -75,11 +80,12 @@ class TimeSeriesPlot:
         self.full = np.asarray(values, dtype=float)
         dashed = dashed or [False] * len(names)
         self.shown = list(shown) if shown is not None else [True] * len(names)
+        colors = list(colors) if colors is not None else list(range(len(names)))
         self.series = [
             {"label": "t (s)"},
             *(
                 _series(n, k, s, d)
-                for k, (n, s, d) in enumerate(zip(names, self.shown, dashed, strict=True))
+                for n, s, d, k in zip(names, self.shown, dashed, colors, strict=True)
             ),
             CURSOR,
         ]

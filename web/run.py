@@ -97,6 +97,8 @@ class LoadedRun:
     drive_unit: str = ""
     bending_target_deg: np.ndarray | None = None
     stride: int = 1  # every stride-th sample of the result is a frame
+    #: (F,) the result's sample index of every frame (a stride, less non-finite samples)
+    samples: np.ndarray | None = None
     _modes: Future | None = field(default=None, repr=False)
     _modes_lock: threading.Lock = field(default_factory=threading.Lock, repr=False)
 
@@ -189,6 +191,7 @@ class LoadedRun:
             complete=complete,
             summary=_summary(result),
             stride=stride,
+            samples=np.asarray(idx, dtype=int),
             **_control(result, idx, geom),
         )
 

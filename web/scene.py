@@ -30,6 +30,8 @@ JOINT_RGB = (60, 60, 60)
 TIP_RGB = (220, 40, 40)
 GHOST_RGB = (120, 120, 120)
 ROPE_THICKNESS_PX = 3.0
+TINTED_OPACITY = 0.5  # a tinted arm (the naive replay beside a plan's)
+TINTED_ROPE_PX = 1.5
 
 
 # ---------------------------------------------------------------------- meshes (numpy)
@@ -129,12 +131,25 @@ def link_mesh(geom: ArmGeometry) -> tuple[np.ndarray, np.ndarray, float]:
 
 # ---------------------------------------------------------------------- the scene
 class ArmScene:
-    """The handles of one run's arm in ``scene`` (a ``viser`` SceneApi), under ``prefix``."""
+    """The handles of one run's arm in ``scene`` (a ``viser`` SceneApi), under ``prefix``.
 
-    def __init__(self, scene: Any, run: LoadedRun, prefix: str = "/arm") -> None:
+    With ``tint`` (RGB), the arm is drawn as a translucent ghost of that colour (links,
+    joints, platform at ``TINTED_OPACITY``; thin ropes, still coloured by tension; no body
+    frames and no rest-shape ghost): the second arm of a plan, beside the opaque one."""
+
+    def __init__(
+        self,
+        scene: Any,
+        run: LoadedRun,
+        prefix: str = "/arm",
+        *,
+        tint: tuple[int, int, int] | None = None,
+    ) -> None:
         self.scene = scene
         self.run = run
         self.prefix = prefix
+        self.tint = tint
+        look: dict[str, Any] = {} if tint is None else {"opacity": TINTED_OPACITY}
         geom = run.geometry
         n = geom.n_links
         i0 = 0
@@ -143,6 +158,8 @@ class ArmScene:
         scales[:, 2] = geom.link_lengths / lref
         self._link_scales = scales
         link_rgb = GROUP_RGB[geom.link_group % len(GROUP_RGB)]
+        if tint is not None:
+            link_rgb = np.tile(np.array(tint, dtype=np.uint8), (n, 1))
 
         def link_batch(name: str, colors: np.ndarray, **kwargs: Any):
             return scene.add_batched_meshes_simple(
@@ -158,19 +175,23 @@ class ArmScene:
                 **kwargs,
             )
 
-        self.links = link_batch("links", link_rgb)
-        self.ghost = link_batch(
-            "ghost",
-            GHOST_RGB,
-            opacity=0.25,
-            visible=False,
-        )
+        self.links = link_batch("links", link_rgb, **look)
+        self.ghost = None
+        if tint is None:
+            self.ghost = link_batch(
+                "ghost",
+                GHOST_RGB,
+                opacity=0.25,
+                visible=False,
+            )
         r_joint = 0.35 * geom.joint_radius
         sv, sf = sphere_mesh(1.0)
         ball_scale = np.full(n + 1, r_joint, dtype=np.float32)
         ball_scale[-1] = 1.6 * r_joint
         ball_rgb = np.tile(np.array(JOINT_RGB, dtype=np.uint8), (n + 1, 1))
         ball_rgb[-1] = TIP_RGB
+        if tint is not None:
+            ball_rgb[:-1] = tint
         unit = np.tile(np.array([1.0, 0, 0, 0], dtype=np.float32), (n + 1, 1))
         self.balls = scene.add_batched_meshes_simple(
             f"{prefix}/joints",
@@ -182,6 +203,7 @@ class ArmScene:
             batched_colors=ball_rgb,
             cast_shadow=False,
             receive_shadow=False,
+            **look,
         )
         bv, bf = box_mesh(geom.platform_box, geom.platform_com)
         self.platform = scene.add_batched_meshes_simple(
@@ -194,6 +216,7 @@ class ArmScene:
             flat_shading=True,
             cast_shadow=False,
             receive_shadow=False,
+            **look,
         )
         axes_len = 0.55 * float(np.max(geom.platform_box))  # just out of the platform
         tip_scale = min(1.0, 0.1 * float(np.sum(geom.link_lengths)) / axes_len)
@@ -204,6 +227,7 @@ class ArmScene:
             batched_scales=np.array([1.0, tip_scale], dtype=np.float32),
             axes_length=axes_len,
             axes_radius=0.01 * axes_len,
+            visible=tint is None,
         )
         self.ropes = None
         if run.segments.shape[1]:
@@ -211,7 +235,7 @@ class ArmScene:
                 f"{prefix}/ropes",
                 run.segments[i0],
                 run.segment_rgb[i0],
-                thickness=ROPE_THICKNESS_PX,
+                thickness=ROPE_THICKNESS_PX if tint is None else TINTED_ROPE_PX,
                 thickness_units="screen",
             )
         self.frame = i0
@@ -263,7 +287,10 @@ class ArmScene:
                 self.ropes.colors = segment_rgb
 
     def show_ghost(self, body_wxyz: np.ndarray | None, body_pos: np.ndarray | None) -> None:
-        """Show the rest shape as a transparent ghost (None hides it)."""
+        """Show the rest shape as a transparent ghost (None hides it; a tinted arm has
+        none)."""
+        if self.ghost is None:
+            return
         if body_wxyz is None or body_pos is None:
             self.ghost.visible = False
             return
@@ -272,7 +299,7 @@ class ArmScene:
         self.ghost.visible = True
 
     def set_axes_visible(self, visible: bool) -> None:
-        self.axes.visible = visible
+        self.axes.visible = visible and self.tint is None
 
     def remove(self) -> None:
         for h in (self.links, self.ghost, self.balls, self.platform, self.axes, self.ropes):

@@ -1,5 +1,5 @@
 """One browser tab of the viewer (a Viser client): the run it shows, its scene, its playback
-clock, the job list and the four GUI tabs.
+clock, the job list and the four GUI tabs (five while a plan is open).
 
 The session owns what the tabs share: the run (:class:`~ropearm.web.run.LoadedRun`), the
 scene handles (:class:`~ropearm.web.scene.ArmScene`), the
@@ -9,6 +9,11 @@ scene handles (:class:`~ropearm.web.scene.ArmScene`), the
 :class:`~ropearm.web.plots_tab.PlotsTab`, :class:`~ropearm.web.export_tab.ExportTab`), which
 sees the session only as a :class:`~ropearm.web.tab.TabHost`. All state changes happen
 under ``Session.lock``.
+
+A plan (:class:`~ropearm.web.plan_run.PlanRun`) is shown as its plan replay (``run``: what
+the four tabs see, the clock's frames) and its naive replay, a second, translucent arm
+(:class:`~ropearm.web.plan_scene.NaiveArm`) set in every frame update to the naive frame of
+the same simulated time, with the Plan tab (:class:`~ropearm.web.plan_tab.PlanTab`).
 """
 
 from __future__ import annotations
@@ -21,9 +26,12 @@ import time
 from collections.abc import Iterator
 from typing import TYPE_CHECKING, Any
 
-from .camera import camera_pose, follow_pose
+from .camera import follow_pose, pose_around
 from .export_tab import ExportTab
 from .modes_tab import ModesTab
+from .plan_run import PlanRun
+from .plan_scene import LAYOUTS, NaiveArm
+from .plan_tab import PlanTab
 from .playback import PlaybackClock
 from .playback_tab import PlaybackTab
 from .plots_tab import PlotsTab
@@ -39,7 +47,7 @@ ICON = {
     "Modes": "wave-sine",
     "Plots": "chart-line",
     "Export": "download",
-}
+}  # and "Plan" ("route"), added while a plan is shown
 CAMERA_VIEWS = {"Side": "side", "Top": "top"}  # a camera button: its preset (else "iso")
 NO_JOBS = "(no jobs yet)"
 
@@ -56,6 +64,9 @@ class Session:
         self.job_status: str | None = None
         self.job_version: tuple | None = None
         self.scene: ArmScene | None = None
+        self.plan: PlanRun | None = None  # the plan shown (``run`` is its plan replay)
+        self.naive_scene: NaiveArm | None = None
+        self.naive_layout = LAYOUTS[0]
         self.reference: list[Any] = []
         self.clock: PlaybackClock | None = None
         self.follow = False
@@ -80,6 +91,7 @@ class Session:
         self.modes_tab = ModesTab(self, self.tabs["Modes"])
         self.plots_tab = PlotsTab(self, self.tabs["Plots"])
         self.export_tab = ExportTab(self, self.tabs["Export"])
+        self.plan_tab = PlanTab(self, tab_group)  # its tab is added with a plan
 
     # ------------------------------------------------------------------ runs
     def open_job(self, job_id: str, keep_time: bool = False) -> None:
@@ -99,8 +111,9 @@ class Session:
                 self._set_job_status(f"Job `{job_id[:8]}` ({status}): no result yet")
                 return
             self._set_run(run, keep_time=keep_time)
+            kind = " (plan and naive replays)" if isinstance(run, PlanRun) else ""
             self._set_job_status(
-                f"Job `{job_id[:8]}`: {status}, {run.n_frames} frames, "
+                f"Job `{job_id[:8]}`: {status}, {run.n_frames} frames{kind}, "
                 f"t = {run.times[-1]:.4g} s{'' if run.complete else ' so far'}"
             )
 
@@ -111,18 +124,25 @@ class Session:
     def _remove_scene(self) -> None:
         if self.scene is not None:
             self.scene.remove()
+        if self.naive_scene is not None:
+            self.naive_scene.remove()
         for h in self.reference:
             h.remove()
-        self.scene, self.reference = None, []
+        self.scene, self.naive_scene, self.reference = None, None, []
 
     def _clear_run(self) -> None:
         self._remove_scene()
         self.plots_tab.cleared()
-        self.run, self.clock = None, None
+        self.plan_tab.cleared()
+        self.run, self.plan, self.clock = None, None, None
         self.playback_tab.cleared()
 
-    def _set_run(self, run: LoadedRun, keep_time: bool = False) -> None:
+    def _set_run(self, shown: LoadedRun | PlanRun, keep_time: bool = False) -> None:
+        """Show a run, or a plan (its plan replay as the run, its naive replay beside)."""
+        plan = shown if isinstance(shown, PlanRun) else None
+        run = plan.plan if plan is not None else shown
         old_clock = self.clock
+        plan_changed = (plan is None) != (self.plan is None)  # one arm to two, or back
         same_model = (
             self.run is not None
             and self.scene is not None
@@ -134,16 +154,46 @@ class Session:
             self._remove_scene()
             self.scene = ArmScene(self.client.scene, run)
             self.reference = add_reference(self.client.scene, run)
+        self._set_plan(plan)
         self.plots_tab.run_loaded(run)
         first = self.run is None or not same_model
         self.run = run
         self.clock = self._new_clock(run, old_clock, keep_time)
         self.playback_tab.run_loaded(run)
-        self.header.content = self._header(run)
-        if first:
+        self.header.content = self._header(run) + (
+            "  \nplan replay, and the naive schedule's as the magenta arm (Plan tab)"
+            if plan is not None
+            else ""
+        )
+        if first or (plan_changed and not self.follow):
             self.set_camera("Reset")
+        if first:
             self.modes_tab.model_loaded(run)
         self.show(self.clock.frame, force_plots=True)
+
+    def _set_plan(self, plan: PlanRun | None) -> None:
+        """The naive arm and the Plan tab of ``plan`` (None: neither)."""
+        self.plan = plan
+        if plan is None:
+            if self.naive_scene is not None:
+                self.naive_scene.remove()
+            self.naive_scene = None
+            self.plan_tab.cleared()
+            return
+        naive = self.naive_scene
+        if naive is not None and naive.run.description == plan.naive.description:
+            naive.set_run(plan.naive)  # same handles, new frames
+        else:
+            if naive is not None:
+                naive.remove()
+            self.naive_scene = NaiveArm(self.client.scene, plan.naive, plan.plan)
+            self.naive_scene.set_layout(self.naive_layout)
+        self.plan_tab.plan_loaded(plan, self.naive_layout)
+
+    @property
+    def naive(self) -> LoadedRun | None:
+        """The naive replay of the plan shown (None without a plan)."""
+        return self.plan.naive if self.plan is not None else None
 
     @staticmethod
     def _new_clock(run: LoadedRun, old: PlaybackClock | None, keep_time: bool) -> PlaybackClock:
@@ -183,10 +233,14 @@ class Session:
         run, scene, clock = self.run, self.scene, self.clock
         if run is None or scene is None or clock is None:
             return
+        force = force_plots or not clock.playing
         with self.frame_update():
             scene.show_frame(frame)
+            if self.naive_scene is not None and self.plan is not None:
+                self.naive_scene.show_frame(int(self.plan.naive_frame[frame]))
             self.playback_tab.frame_shown(frame)
-            self.plots_tab.update(frame, force=force_plots or not clock.playing)
+            self.plots_tab.update(frame, force=force)
+            self.plan_tab.update(frame, force=force)
             if self.follow:
                 pos, look = follow_pose(run, frame, self.client.camera.fov)
                 self.client.camera.position = pos  # then look_at: it keeps the position
@@ -231,11 +285,32 @@ class Session:
             pos, look = follow_pose(run, frame, cam.fov)
         else:
             self.follow = False
-            pos, look = camera_pose(run, CAMERA_VIEWS.get(view, "iso"), cam.fov)
+            centre, radius = run.centre_and_radius()
+            if self.naive_scene is not None:  # both arms when side by side
+                centre, radius = self.naive_scene.framing(centre, radius)
+            pos, look = pose_around(centre, radius, CAMERA_VIEWS.get(view, "iso"), cam.fov)
         with self.client.atomic():
             cam.up_direction = (0.0, 0.0, 1.0)
             cam.position = pos  # position moves look_at along: set look_at after it
             cam.look_at = look
+
+    def set_naive_layout(self, layout: str) -> None:
+        """Where the naive arm of a plan is drawn (one of
+        :data:`~ropearm.web.plan_scene.LAYOUTS`); the camera preset follows a change to or
+        from side by side (unless it follows the tip)."""
+        if layout not in LAYOUTS:
+            raise ValueError(f"layout: must be one of {LAYOUTS}, got {layout!r}")
+        with self.lock:
+            self.naive_layout = layout
+            naive = self.naive_scene
+            if naive is None or naive.layout == layout:
+                return
+            was_side = naive.layout == "side by side"
+            with self.client.atomic():
+                naive.set_layout(layout)
+            if (layout == "side by side") != was_side and not self.follow:
+                self.set_camera("Reset")
+            self.plan_tab.layout_shown(layout)
 
     # ------------------------------------------------------------------ jobs
     def _on_jobs_button(self, event: Any) -> None:

@@ -1,7 +1,8 @@
 """What a tab of the viewer's GUI may use of its session (one browser tab).
 
 Each tab (:mod:`~ropearm.web.playback_tab`, :mod:`~ropearm.web.modes_tab`,
-:mod:`~ropearm.web.plots_tab`, :mod:`~ropearm.web.export_tab`) builds its widgets inside its
+:mod:`~ropearm.web.plots_tab`, :mod:`~ropearm.web.export_tab`, and while a plan is open
+:mod:`~ropearm.web.plan_tab`) builds its widgets inside its
 own Viser tab and handles their callbacks. It reaches the rest of the page only through
 :class:`TabHost` (implemented by :class:`~ropearm.web.session.Session`): never another tab
 directly. Callbacks take ``host.lock`` before they touch the run, the scene or the clock.
@@ -26,12 +27,14 @@ class TabHost(Protocol):
     downloads). ``run``, ``scene``, ``clock``: the run shown, its scene handles and this
     tab's playback clock (None before a run is loaded). ``busy``: set while an export
     drives the scene (the ticker leaves the session alone). ``closed``: the browser tab
-    has gone.
+    has gone. ``naive``: for a plan, its naive replay, drawn beside ``run`` (the plan's
+    replay) at the same time; else None.
     """
 
     client: Any
     lock: threading.RLock
     run: LoadedRun | None
+    naive: LoadedRun | None
     scene: ArmScene | None
     clock: PlaybackClock | None
     busy: bool
@@ -60,4 +63,8 @@ class TabHost(Protocol):
 
     def set_camera(self, view: str) -> None:
         """Move the camera: ``"Side"``, ``"Top"``, ``"Follow tip"`` or ``"Reset"``."""
+        ...
+
+    def set_naive_layout(self, layout: str) -> None:
+        """Where a plan's naive arm is drawn (one of :data:`ropearm.web.plan_scene.LAYOUTS`)."""
         ...

@@ -18,6 +18,15 @@ def print_json(obj: Any) -> None:
     print(json.dumps(json_safe(obj), indent=2))
 
 
+def print_summary(summary: dict[str, Any], as_json: bool) -> None:
+    """One JSON object, or a line per figure."""
+    if as_json:
+        print_json(summary)
+        return
+    for key, value in summary.items():
+        print(f"{key:32s} {value}")
+
+
 def _load_json(path: str, what: str) -> Any:
     try:
         return json.loads(Path(path).read_text())
@@ -59,7 +68,13 @@ def run_job(kind: str, fields: dict[str, Any], args: argparse.Namespace, **kwarg
             bar.close()
 
 
-STAGE_LABELS = {"build": "building", "simulate": "simulating", "fmu": "building FMU"}
+STAGE_LABELS = {
+    "build": "building",
+    "simulate": "simulating",
+    "fmu": "building FMU",
+    "plan": "planning (IPOPT)",
+    "replay": "replaying",
+}
 
 
 def simulation_fields(args: argparse.Namespace) -> dict[str, Any]:
@@ -79,7 +94,9 @@ def simulation_fields(args: argparse.Namespace) -> dict[str, Any]:
     if args.initial_state:
         fields["initial_state"] = _load_json(args.initial_state, "--initial-state")
     if args.inputs:
-        fields["inputs"] = _load_json(args.inputs, "--inputs")
+        from ..plan.files import plan_inputs
+
+        fields["inputs"] = plan_inputs(_load_json(args.inputs, "--inputs"))
     if args.controller:
         law = _load_json(args.controller, "--controller")
         fields["inputs"] = {**fields.get("inputs", {}), "feedback": law}
@@ -107,11 +124,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         summary = examples.example_summary(args.example, job, result, outcome.summary)
     else:
         summary = dict(outcome.summary)
-    if args.json:
-        print_json(summary)
-    else:
-        for key, value in summary.items():
-            print(f"{key:32s} {value}")
+    print_summary(summary, args.json)
     if open_loop:  # it diverges by design: the growth rate is the result
         print(
             "ropearm simulate: Example 2 as the paper states it (constant motor tensions) "
@@ -122,6 +135,23 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         return 0
     if not outcome.ok:
         print(f"ropearm simulate: {outcome.message}", file=sys.stderr)
+        return 3
+    return 0
+
+
+def cmd_plan(args: argparse.Namespace) -> int:
+    """``ropearm plan SPEC.json --out plan.json``: plan, replay, write the plan's files."""
+    from ..plan.files import save_outcome
+
+    spec = _load_json(args.spec, "SPEC")
+    if not isinstance(spec, dict):
+        raise ModelError("SPEC", "must be a JSON object (the fields of a plan job)")
+    outcome = run_job("plan", spec, args)
+    paths = save_outcome(outcome.value, Path(args.out).parent, plan_name=Path(args.out).name)
+    files = ", ".join(str(p) for p in paths.values())
+    print_summary(outcome.summary if args.json else {**outcome.summary, "files": files}, args.json)
+    if not outcome.ok:
+        print(f"ropearm plan: {outcome.message}", file=sys.stderr)
         return 3
     return 0
 
@@ -318,7 +348,7 @@ def cmd_export(args: argparse.Namespace) -> int:
 # subcommands with a parser of their own: name -> (module with main(argv), help)
 DELEGATED = {
     "serve": ("ropearm.service.server", "run the HTTP API and the browser viewer"),
-    "view": ("ropearm.web", "browser viewer of a saved run: 3D playback, modes, plots"),
+    "view": ("ropearm.web", "browser viewer of a saved run or plan: 3D playback, modes, plots"),
 }
 
 
@@ -433,6 +463,21 @@ def parser() -> argparse.ArgumentParser:
     s.add_argument("--out", metavar="SS.mat", help="save as .mat, .npz or .json")
     s.add_argument("--json", action="store_true", help="print one JSON object")
     s.set_defaults(func=cmd_linearize)
+
+    s = sub.add_parser(
+        "plan", help="plan a manoeuvre with IPOPT and replay it beside the naive schedule"
+    )
+    s.add_argument("spec", metavar="SPEC.json", help="the plan job (docs/planning.md)")
+    s.add_argument(
+        "-o",
+        "--out",
+        default="plan.json",
+        metavar="PLAN.json",
+        help="the plan document; the replays and fmu_inputs.csv go beside it (plan.json)",
+    )
+    s.add_argument("--json", action="store_true", help="print one JSON object")
+    s.add_argument("--no-progress", action="store_true", help="no progress bar")
+    s.set_defaults(func=cmd_plan)
 
     s = sub.add_parser("export", help="export the model as MuJoCo MJCF or URDF")
     g = s.add_mutually_exclusive_group()

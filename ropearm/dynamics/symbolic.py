@@ -35,7 +35,7 @@ import numpy as np
 
 from . import diagnostics as diag
 from . import spatial as sp
-from .algorithms import aba, crba, crba_mapped, rnea_bias
+from .algorithms import aba, crba, crba_mapped, inverse_dynamics, rnea_bias
 from .chain import Chain, ChainState
 from .derived import DerivedParameters
 from .layout import input_layout, output_layout, parameter_layout, state_layout
@@ -179,6 +179,7 @@ class SymbolicModel:
         self.ropes = self._rope_wrenches(par, U)
         wrenches.add(self.ropes.wrench_n, self.ropes.wrench_f)
         tau, spring_energy = self._connecting_torques(par)
+        self.applied = (wrenches, tau)
         self._formulation(par, wrenches, tau)
         self._diagnostics(spring_energy)
         self.joint_forces = ca.vertcat(*tau)
@@ -292,6 +293,21 @@ class SymbolicModel:
         gq = ca.mtimes(g[:, 6:], ca.vertcat(*self.angles))
         gv = ca.mtimes(g, self.x[self.top.nq :])
         self.stab_rhs = -par["stabilization.alpha"] * gv - par["stabilization.beta"] * gq
+
+    def inverse_dynamics_residual(self, acc: SX) -> SX:
+        """``M(q) a - b(x, u)`` in the formulation's velocity coordinates for the accelerations
+        ``acc`` (platform linear m/s^2 and angular rad/s^2 in the platform frame, then the
+        joint or group accelerations rad/s^2), by recursive Newton-Euler: O(N), no mass
+        matrix. Zero exactly when ``acc`` is the formulation's acceleration (``qdd``);
+        the expansion formulation's constraint forces are not in it."""
+        wrenches, tau = self.applied
+        if self.top.formulation == "reduced":
+            t = ca.DM(group_matrix(self.top))
+            full = inverse_dynamics(
+                self.chain, self.chain_state, wrenches.n, wrenches.f, tau, ca.mtimes(t, acc)
+            )
+            return ca.mtimes(t.T, full)
+        return inverse_dynamics(self.chain, self.chain_state, wrenches.n, wrenches.f, tau, acc)
 
     # ------------------------------------------------------------------ diagnostics
     def _diagnostics(self, spring_energy: SX) -> None:

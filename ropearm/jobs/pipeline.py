@@ -34,6 +34,7 @@ from .specs import (
     JobLimits,
     LinearizeJob,
     ModalJob,
+    PlanJob,
     SimulationJob,
     StabilityJob,
     StepJob,
@@ -274,6 +275,8 @@ def check(job: Job, limits: JobLimits | None = None) -> CheckedJob:
             raise ModelError("exact", "the exact linearization is of the elastic model")
     elif isinstance(job, StabilityJob):
         _check_stability(job)
+    elif isinstance(job, PlanJob):
+        _check_plan(job, top, limits)
     elif isinstance(job, FmuJob) and job.method == "implicit" and top.formulation == "expansion":
         raise ModelError("method", "implicit needs the reduced formulation of the rigid variants")
     return CheckedJob(job.model_dump(), job.t_end if isinstance(job, SimulationJob) else 0.0)
@@ -313,6 +316,41 @@ def _check_simulation(job: SimulationJob, desc, top, limits: JobLimits) -> None:
         check_run_size(job, float(job.dt), top.nx, output_layout(top).size, limits)
 
 
+def _check_plan(job: PlanJob, top, limits: JobLimits) -> None:
+    from ..plan.goals import parse_goal
+    from ..plan.transcription import DEGREE
+
+    parse_goal(job.goal, top.n_groups)
+    lim = job.limits
+    low, high = lim.tension_min_n, lim.tension_max_n
+    if low is not None and high is not None and low >= high:
+        raise ModelError("limits.tension_max_n", "must be above limits.tension_min_n")
+    points = job.intervals * DEGREE * (6 + 4 * top.n_groups)
+    if points > limits.max_plan_points:
+        raise ModelError(
+            "intervals",
+            f"{job.intervals} intervals x {DEGREE} points x {6 + 4 * top.n_groups} values of "
+            f"this arm is {points}, over this server's limit of {limits.max_plan_points}",
+        )
+
+
+def plan_limits(job: PlanJob, fns):
+    """The plan's limits: the job's, the defaults (:func:`ropearm.plan.default_limits`)
+    where it gives none."""
+    from ..plan import Limits, default_limits
+
+    base = default_limits(fns)
+    given = job.limits.model_dump(exclude_none=True)
+    lim = Limits(**{**base.__dict__, **given})
+    if lim.tension_min_n >= lim.tension_max_n:
+        raise ModelError(
+            "limits",
+            f"tension_min_n ({lim.tension_min_n} N) must be below tension_max_n "
+            f"({lim.tension_max_n} N)",
+        )
+    return lim
+
+
 def _check_stability(job: StabilityJob) -> None:
     from ..sim.tableaux import tableau
     from ..stability import imaginary_axis_bound
@@ -341,6 +379,8 @@ def label(job: Job) -> str:
         return f"{name}, automatic step of {job.variant} {job.method}"
     if isinstance(job, LinearizeJob):
         return f"{name}, linearization of {job.variant}"
+    if isinstance(job, PlanJob):
+        return f"{name}, plan of {job.duration_s:g} s"
     return f"{name}, {kind_of(job)} {job.variant}"
 
 
@@ -388,6 +428,8 @@ def execute(
         return _fmu(job, model, out, progress)
     if isinstance(job, LinearizeJob):
         return _linearize(job, model)
+    if isinstance(job, PlanJob):
+        return _plan(job, model, progress, limits)
     if isinstance(job, StepJob):
         from ..stability import auto_step
 
@@ -424,6 +466,72 @@ def _simulate(job: SimulationJob, model, progress, snapshot, limits: JobLimits) 
         snapshot_every_s=limits.snapshot_s,
     )
     return JobOutcome("simulation", res, res.summary(), not res.diverged, res.message)
+
+
+def _plan(job: PlanJob, model, progress, limits: JobLimits) -> JobOutcome:
+    """Plan, then replay the plan and the naive schedule on the elastic model (each replay
+    within the step limit, checked before it starts)."""
+    from ..plan import Weights, manoeuvre, parse_goal, replay
+    from ..plan.planning_model import planning_functions
+
+    fns = planning_functions(model)
+    goal = parse_goal(job.goal, model.topology.n_groups)
+    iteration_progress = None
+    if progress is not None:
+
+        def iteration_progress(it: int, objective: float, violation: float) -> None:
+            progress(
+                f"plan: iteration {it}, objective {objective:.6g}, violation {violation:.2e}",
+                min(it / job.max_iter, 1.0),
+                float(it),
+            )
+
+    plan = manoeuvre(
+        model,
+        goal,
+        job.duration_s,
+        intervals=job.intervals,
+        weights=Weights(**job.weights.model_dump()),
+        limits=plan_limits(job, fns),
+        max_iter=job.max_iter,
+        tol=job.tol,
+        progress=iteration_progress,
+        functions=fns,
+    )
+    summary: dict[str, Any] = {
+        "ipopt_status": plan.status,
+        "solve_s": plan.ipopt["solve_s"],
+        "iterations": plan.ipopt["iterations"],
+        "objective": plan.ipopt["objective"],
+        "limit_violations": plan.limit_violations(),
+    }
+    result = PlanOutcome(plan, None)
+    if not plan.success:
+        return JobOutcome("plan", result, summary, False, f"IPOPT: {plan.status}")
+    if job.replay:
+        replay_progress = None
+        if progress is not None:
+
+            def replay_progress(fraction: float) -> None:
+                progress("replay", fraction, None)
+
+        result.replay = replay(
+            model,
+            plan,
+            settle_s=job.settle_s,
+            progress=replay_progress,
+            max_steps=limits.max_steps,
+        )
+        summary.update(result.replay.figures)
+    return JobOutcome("plan", result, summary)
+
+
+@dataclass
+class PlanOutcome:
+    """A plan job's value: the plan and (unless the job said no) its replay."""
+
+    plan: Any
+    replay: Any
 
 
 def _modal(job: ModalJob, model) -> JobOutcome:

@@ -18,7 +18,7 @@ Variant = Literal["elastic", "rigid-connecting", "rigid"]
 Formulation = Literal["reduced", "expansion"]
 ExplicitMethod = Literal["euler", "rk2", "rk3", "rk4"]
 SimulationMethod = Literal["euler", "rk2", "rk3", "rk4", "implicit-midpoint"]
-KINDS = ("simulation", "modal", "stability", "fmu", "sweep", "step", "linearize")
+KINDS = ("simulation", "modal", "stability", "fmu", "sweep", "step", "linearize", "plan")
 
 
 class ModelChoice(BaseModel):
@@ -146,6 +146,50 @@ class LinearizeJob(ModelChoice):
     )
 
 
+class PlanWeights(BaseModel):
+    """Objective weights of a plan (dimensionless; ropearm.plan.Weights: each term is
+    divided by its reference)."""
+
+    model_config = ConfigDict(extra="forbid", strict=True)
+
+    attitude_end: float = Field(1.0, ge=0.0, le=1e6, description="platform rotation at the end")
+    attitude_path: float = Field(0.1, ge=0.0, le=1e6, description="platform rotation on the way")
+    vibration: float = Field(1.0, ge=0.0, le=1e6, description="kinetic energy at the end")
+    effort: float = Field(1e-3, ge=0.0, le=1e6, description="tension change (tension stage)")
+    rate: float = Field(1e-2, ge=0.0, le=1e6, description="tension rate (tension stage)")
+    jerk: float = Field(1.0, ge=0.0, le=1e6, description="group jerk")
+
+
+class PlanLimits(BaseModel):
+    """Limits a plan keeps on its grid (default: ropearm.plan.default_limits)."""
+
+    model_config = ConfigDict(extra="forbid", strict=True)
+
+    tension_min_n: float | None = Field(None, ge=0.0, le=1e6, description="N")
+    tension_max_n: float | None = Field(None, gt=0.0, le=1e6, description="N")
+    motor_speed_m_s: float | None = Field(None, gt=0.0, le=10.0, description="m/s")
+    motor_accel_m_s2: float | None = Field(None, gt=0.0, le=1e3, description="m/s^2")
+
+
+class PlanJob(ModelChoice):
+    """A planned manoeuvre (ropearm.plan.manoeuvre) from the straight arm at rest to a goal,
+    replayed with the naive schedule on the elastic model (docs/planning.md)."""
+
+    goal: dict[str, Any] = Field(
+        description="{'tip_position_m': [x, y, z]} in the platform frame, or "
+        "{'group_bending_rad': [[alpha, beta], ...]} (total bending per group)",
+        examples=[{"tip_position_m": [0.3, 0.0, 2.35]}],
+    )
+    duration_s: float = Field(10.0, ge=0.01, le=1000.0, description="manoeuvre time (s)")
+    intervals: int = Field(20, ge=2, le=200, description="collocation intervals")
+    weights: PlanWeights = Field(default_factory=PlanWeights)
+    limits: PlanLimits = Field(default_factory=PlanLimits)
+    max_iter: int = Field(500, ge=1, le=5000, description="IPOPT iterations per stage")
+    tol: float = Field(1e-6, ge=1e-12, le=1e-1, description="IPOPT tolerance")
+    replay: StrictBool = Field(True, description="replay plan and naive schedule (elastic)")
+    settle_s: float = Field(1.0, ge=0.0, le=100.0, description="replay time after the end (s)")
+
+
 class SweepJob(BaseModel):
     """A sweep: a base job, the parameters to vary and the figures to collect (docs/sweeps.md;
     validated in full by :func:`ropearm.sweep.load_spec`)."""
@@ -186,8 +230,9 @@ JOB_TYPES: dict[str, type[BaseModel]] = {
     "sweep": SweepJob,
     "step": StepJob,
     "linearize": LinearizeJob,
+    "plan": PlanJob,
 }
-Job = SimulationJob | ModalJob | StabilityJob | FmuJob | SweepJob | StepJob | LinearizeJob
+Job = SimulationJob | ModalJob | StabilityJob | FmuJob | SweepJob | StepJob | LinearizeJob | PlanJob
 
 
 @dataclass(frozen=True)
@@ -203,6 +248,7 @@ class JobLimits:
     max_links: int | None = None  # links of the chain
     max_ropes: int | None = None  # driving ropes
     max_rope_divisions: int | None = None  # straight divisions of all driving ropes
+    max_plan_points: int = 20_000  # collocation points x group coordinates of one plan
 
 
 def kind_of(job: BaseModel) -> str:
