@@ -147,7 +147,7 @@ def _plan_row(p: dict) -> str:
     ratio = p["naive"]["residual_vibration_j"] / p["plan"]["residual_vibration_j"]
     turn = [p[k]["platform_attitude_change_rad"] * 1e3 for k in ("plan", "naive")]
     return (
-        f"{_g(p['solve_s'])} s ({p['iterations']} iterations); {_g(ratio)} x less; "
+        f"{_g(p['solve_s'])} s ({p['iterations']} iterations); {ratio:.2g} x less; "
         f"{_g(turn[0], 3)} vs {_g(turn[1], 3)} mrad"
     )
 

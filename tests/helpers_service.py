@@ -23,15 +23,20 @@ import httpx
 VALIDATE_ENV = "ROPEARM_TEST_VALIDATE"
 
 
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
+def free_port(avoid: tuple[int | None, ...] = ()) -> int:
+    """A loopback port free now and not one of ``avoid`` (the kernel may hand out the port it
+    just gave for another server of the same test: a viewer port picked a moment before)."""
+    while True:
+        with socket.socket() as s:
+            s.bind(("127.0.0.1", 0))
+            port = s.getsockname()[1]
+        if port not in avoid:
+            return port
 
 
 @contextmanager
 def server(data_dir, token=None, workers=2, extra_env=None, viewer_port=None, validate=None):
-    port = free_port()
+    port = free_port(avoid=(viewer_port,))
     viewer = ["--viewer-port", str(viewer_port)] if viewer_port else ["--no-viewer"]
     env = dict(
         os.environ,

@@ -229,11 +229,12 @@ def test_token_and_binding(tmp_path):
     # could neither take a port the user needs nor write into the checkout
     env = dict(os.environ, ROPEARM_DATA_DIR=str(tmp_path / "refused"))
     env.pop("ROPEARM_API_TOKEN", None)
+    api_port = free_port()
     proc = subprocess.run(
         [
             sys.executable,
-            *("-m", "ropearm.service", "--host", "0.0.0.0", "--port", str(free_port())),
-            *("--viewer-port", str(free_port())),
+            *("-m", "ropearm.service", "--host", "0.0.0.0", "--port", str(api_port)),
+            *("--viewer-port", str(free_port(avoid=(api_port,)))),
         ],
         env=env,
         capture_output=True,
