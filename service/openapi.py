@@ -7,6 +7,8 @@ from __future__ import annotations
 from fastapi import FastAPI
 from fastapi.openapi.utils import get_openapi
 
+from ropearm.jobs import QUICK_PLAN
+
 from .errors import codes
 from .model_schema import openapi_components
 from .problems import FieldProblem, Problem
@@ -61,14 +63,7 @@ PLAN_GOAL = {
 #: the example of a plan body, in place of its properties' examples (which together make a
 #: plan of the paper preset that takes a minute or more, for clients and test tools that try
 #: the examples): a short manoeuvre of the small preset, planned and replayed in seconds
-PLAN_EXAMPLE = {
-    "preset": "small",
-    "goal": {"group_bending_rad": [[0.1, 0.0], [0.05, 0.02]]},
-    "duration_s": 1.0,
-    "intervals": 6,
-    "weights": {"attitude_end": 0.0, "attitude_path": 0.0},
-    "settle_s": 0.2,
-}
+PLAN_EXAMPLE = QUICK_PLAN
 PRESET_DOC = (
     "a shipped preset by name (GET /v1/presets); when neither preset nor model is given, "
     "the 'paper' preset; giving both is refused (422)"

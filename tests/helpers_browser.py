@@ -15,7 +15,8 @@ import os
 import socket
 import time
 import urllib.request
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from urllib.parse import urlparse
 
 import numpy as np
@@ -73,6 +74,19 @@ def launch(playwright):
     :func:`require_browser`) on a machine without it."""
     path = require_browser()
     return playwright.chromium.launch(executable_path=path, args=CHROMIUM_ARGS)
+
+
+@contextmanager
+def chromium_browser() -> Iterator:
+    """A launched headless Chromium for the duration of the ``with`` block (skips the test
+    without it or without a font, see :func:`require_browser`)."""
+    require_browser()
+    from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as p:
+        b = launch(p)
+        yield b
+        b.close()
 
 
 class OfflineGuard:

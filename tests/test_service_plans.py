@@ -18,18 +18,12 @@ from ropearm.service.store import JobStore
 from ropearm.service.views import plan_view
 
 import ropearm
+from ropearm import jobs
 
 TOKEN = "plans-token"
 ZERO_ID = "00000000-0000-0000-0000-000000000000"
 #: about 1-2 s with its replay on the small preset
-FAST = {
-    "preset": "small",
-    "goal": {"group_bending_rad": [[0.1, 0], [0.05, 0.02]]},
-    "duration_s": 1,
-    "intervals": 6,
-    "weights": {"attitude_end": 0, "attitude_path": 0},
-    "settle_s": 0.2,
-}
+FAST = dict(jobs.QUICK_PLAN)
 #: many IPOPT iterations of a fraction of a second each: running for a minute or more
 SLOW = {
     "preset": "small",

@@ -29,15 +29,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 from helpers_browser import (
-    CHROMIUM,
-    CHROMIUM_PACKAGE,
     VIEWPORT,
     OfflineGuard,
     changed_fraction,
+    chromium_browser,
     coloured_fraction,
-    launch,
     region,
-    require_font,
     screenshot,
     set_slider,
     wait_for,
@@ -47,7 +44,6 @@ from helpers_browser import (
 from helpers_kinematics import body_poses as reference_body_poses
 from helpers_kinematics import rope_points as reference_rope_points
 from helpers_kinematics import tip_position as reference_tip_position
-from helpers_system import require_program
 from ropearm.web import kinematics as kin
 from ropearm.web.playback import PlaybackClock
 from ropearm.web.run import LoadedRun, colormap
@@ -82,16 +78,9 @@ def loaded(small_result) -> LoadedRun:
 
 @pytest.fixture(scope="module")
 def browser():
-    """Debian's headless Chromium (skips the test without it or without a font, see
-    helpers_system.py)."""
-    require_program(CHROMIUM, CHROMIUM_PACKAGE, "the viewer's browser tests")
-    require_font()
-    from playwright.sync_api import sync_playwright
-
-    with sync_playwright() as p:
-        b = launch(p)
+    """Debian's headless Chromium (skips the test without it or without a font)."""
+    with chromium_browser() as b:
         yield b
-        b.close()
 
 
 @pytest.fixture

@@ -26,18 +26,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 from helpers_browser import (
-    CHROMIUM,
-    CHROMIUM_PACKAGE,
     VIEWPORT,
     OfflineGuard,
-    launch,
+    chromium_browser,
     region,
-    require_font,
     screenshot,
     wait_for,
     wait_rendered,
 )
-from helpers_system import require_program
 from ropearm.web.plan_files import PlanReplays, is_plan_path, load_plan
 from ropearm.web.plan_run import PlanRun, attitude_change, attitude_rotvec, predicted_attitude
 from ropearm.web.sources import PlanSource, ResultFilesSource
@@ -47,14 +43,7 @@ import ropearm
 from ropearm import jobs
 from ropearm.plan.files import save_outcome
 
-SPEC = {
-    "preset": "small",
-    "goal": {"group_bending_rad": [[0.1, 0], [0.05, 0.02]]},
-    "duration_s": 1,
-    "intervals": 6,
-    "weights": {"attitude_end": 0, "attitude_path": 0},
-    "settle_s": 0.2,
-}
+SPEC = dict(jobs.QUICK_PLAN)
 FILES = ("plan.json", "replay_plan.npz", "replay_naive.npz")
 SCENE = (0.0, 0.15, 0.68, 0.95)  # fractions of the browser's viewport: left of the GUI
 
@@ -485,14 +474,9 @@ def test_cli_exports_a_plan_with_both_arms(plan_dir, tmp_path, capsys):
 # ---------------------------------------------------------------------- in a browser
 @pytest.fixture(scope="module")
 def browser():
-    require_program(CHROMIUM, CHROMIUM_PACKAGE, "the viewer's browser tests")
-    require_font()
-    from playwright.sync_api import sync_playwright
-
-    with sync_playwright() as p:
-        b = launch(p)
+    """Debian's headless Chromium (skips the test without it or without a font)."""
+    with chromium_browser() as b:
         yield b
-        b.close()
 
 
 def test_browser_draws_both_arms_and_the_plan_tab(browser, plan_dir):

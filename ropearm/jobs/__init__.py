@@ -34,6 +34,7 @@ from .pipeline import (
 from .specs import (
     JOB_TYPES,
     KINDS,
+    QUICK_PLAN,
     FmuJob,
     Job,
     JobLimits,
@@ -51,6 +52,7 @@ from .specs import (
 __all__ = [
     "JOB_TYPES",
     "KINDS",
+    "QUICK_PLAN",
     "CheckedJob",
     "FmuJob",
     "Job",

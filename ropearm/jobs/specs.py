@@ -171,6 +171,18 @@ class PlanLimits(BaseModel):
     motor_accel_m_s2: float | None = Field(None, gt=0.0, le=1e3, description="m/s^2")
 
 
+#: a plan job that plans and replays in about a second (small preset, a bending goal, the
+#: attitude terms off): the service's example body and the fast case of the tests
+QUICK_PLAN: dict[str, Any] = {
+    "preset": "small",
+    "goal": {"group_bending_rad": [[0.1, 0.0], [0.05, 0.02]]},
+    "duration_s": 1.0,
+    "intervals": 6,
+    "weights": {"attitude_end": 0.0, "attitude_path": 0.0},
+    "settle_s": 0.2,
+}
+
+
 class PlanJob(ModelChoice):
     """A planned manoeuvre (ropearm.plan.manoeuvre) from the straight arm at rest to a goal,
     replayed with the naive schedule on the elastic model (docs/planning.md)."""
