@@ -88,6 +88,7 @@ BENCHMARKS = {
     "bench_web": Benchmark("bench_web.py", True),
     "bench_control": Benchmark("bench_control.py", True),
     "bench_plan": Benchmark("bench_plan.py", True),
+    "bench_scale": Benchmark("bench_scale.py", True),
     "bench_sweep": Benchmark("bench_sweep.py", False, slow=True, parse=parse_sweep),
 }
 
@@ -200,6 +201,28 @@ ROWS = [
         "bench_core",
         lambda f: f"{_g(f['cached_start_s'])} s",
         "<= 1 s",
+    ),
+    Row(
+        "10 x 12 arm (120 links, 3960 rope divisions; looped code): cold build; RHS; RK4 step",
+        "bench_scale",
+        lambda f: (
+            f"{_g(f['10x12_cold_build_s'])} s; {_g(f['10x12_rhs_us'], 3)} us; "
+            f"{_g(f['10x12_rk4_step_us'], 3)} us"
+        ),
+        "build <= 15 s",
+    ),
+    Row(
+        "RK4 step per (DOF + rope divisions): 5 x 6 paper (unrolled) / 10 x 6, 10 x 12, 20 x 6 "
+        "(looped)",
+        "bench_scale",
+        lambda f: (
+            " / ".join(
+                f"{_g(f[f'{arm}_rk4_step_ns_per_dof_plus_division'], 3)}"
+                for arm in ("5x6", "10x6", "10x12", "20x6")
+            )
+            + " ns"
+        ),
+        "within 20 % of the paper's",
     ),
     Row(
         "modal analysis of the paper preset, warm cache",

@@ -50,6 +50,20 @@ def symbolic_model(top: Topology):
     return SymbolicModel(top)
 
 
+@functools.lru_cache(maxsize=8)
+def analysis_graph(top: Topology):
+    """The expression graph the analyses differentiate (built once per process): the
+    looped one (MX over loop kernels) for a looped topology, which builds in a fraction of
+    a second at any size, else the unrolled one (SX). Both offer ``x``, ``u``, ``p``,
+    ``xdot``, ``y``, ``kinematic_rates``, ``mass_matrix()``, ``full_residual(a)`` and
+    ``with_derived(expr)``."""
+    if top.codegen == "looped":
+        from .dynamics.looped.model import LoopedModel
+
+        return LoopedModel(top)
+    return symbolic_model(top)
+
+
 class Model:
     """A compiled manipulator model (immutable)."""
 
@@ -74,6 +88,7 @@ class Model:
         formulation: str | None = None,
         capstan: bool | None = None,
         jacobian: bool = False,
+        codegen: str | None = None,
         baumgarte_rate: float = BAUMGARTE_RATE,
         progress: Progress | None = None,
         _built: BuiltLibrary | None = None,
@@ -82,7 +97,9 @@ class Model:
         ``rigid-connecting`` or ``rigid``) in ``formulation`` (``reduced`` or ``expansion``
         for the rigid variants). ``baumgarte_rate`` (rad/s) sets the constraint
         stabilisation of the expansion formulation (alpha = 2 r, beta = r^2); ``jacobian``
-        compiles the state Jacobian too (implicit integration, statics)."""
+        compiles the state Jacobian too (implicit integration, statics); ``codegen`` chooses
+        ``unrolled`` or ``looped`` generated code (default: by size, see
+        :func:`~ropearm.dynamics.topology.automatic_codegen`)."""
         if not isinstance(description, ModelDescription):
             raise TypeError(
                 "description: must be a ModelDescription (use Model.from_preset "
@@ -94,6 +111,7 @@ class Model:
             variant=variant,
             formulation=formulation,
             jacobian=jacobian,
+            codegen=codegen,
         )
         built = _built if _built is not None else build_library(top, progress)
         lib = _load(built)
@@ -129,9 +147,12 @@ class Model:
         variant: str | None = None,
         formulation: str | None = None,
         jacobian: bool | None = None,
+        codegen: str | None = None,
     ) -> Model:
-        """A model with another description, variant or Jacobian option; reuses this compiled
-        library when the resulting topology is the same."""
+        """A model with another description, variant, Jacobian option or code generation
+        mode; reuses this compiled library when the resulting topology is the same. An arm
+        of the same structure keeps this model's ``codegen``; another one gets the
+        automatic choice unless ``codegen`` is given."""
         t = self.topology
         desc = description if description is not None else self.description
         variant = variant or t.variant
@@ -143,13 +164,17 @@ class Model:
             variant=variant,
             formulation=formulation,
             jacobian=t.jacobian if jacobian is None else jacobian,
+            codegen=codegen,
         )
+        if codegen is None and (top.group_sizes, top.rope_bodies) == (t.group_sizes, t.rope_bodies):
+            top = top.with_codegen(t.codegen)  # same structure: keep this model's choice
         return Model(
             desc,
             variant=top.variant,
             formulation=top.formulation,
             capstan=top.capstan,
             jacobian=top.jacobian,
+            codegen=top.codegen,
             baumgarte_rate=self.baumgarte_rate,
             _built=self.built if top == t else None,
         )
@@ -192,7 +217,8 @@ class Model:
         return self.u_layout.size
 
     def symbolic(self):
-        """The CasADi expression graph (for analysis; built on first use)."""
+        """The unrolled CasADi SX expression graph of the topology (built on first use; the
+        analyses use :func:`analysis_graph`, the looped one for looped models)."""
         return symbolic_model(self.topology)
 
     def zero_input(self) -> np.ndarray:

@@ -54,9 +54,8 @@ import numpy as np
 
 from . import __version__
 from .compiled import Model
-from .dynamics.algorithms import inverse_dynamics
 from .dynamics.layout import STATE_BLOCK_UNITS
-from .dynamics.symbolic import constraint_matrix, external_wrenches, group_matrix
+from .dynamics.symbolic import constraint_matrix, group_matrix
 from .dynamics.topology import Topology
 from .fileio import atomic_write
 from .model.errors import ModelError
@@ -212,27 +211,23 @@ def _dynamics_function(top: Topology) -> ca.Function:
     """``(x, u, p, a, seed) -> (values, J seed or J^T seed)``: values are the kinematic rates
     dq/dt (nq) and the residual r (6 + n_joints); J their Jacobian with respect to (x, u,
     a)."""
-    from .compiled import symbolic_model
+    from .compiled import analysis_graph
 
-    sm = symbolic_model(top)
-    wrenches = external_wrenches(sm.chain, sm.chain_state, sm.u_layout.unpack(sm.u))
-    wrenches.add(sm.ropes.wrench_n, sm.ropes.wrench_f)
-    tau = [sm.joint_forces[i] for i in range(top.n_joints)]
-    acc = SX.sym("a", 6 + top.n_joints)
-    resid = inverse_dynamics(sm.chain, sm.chain_state, wrenches.n, wrenches.f, tau, acc)
-    values = sm.with_derived(ca.vertcat(sm.kinematic_rates, resid))
+    sm = analysis_graph(top)
+    acc = type(sm.x).sym("a", 6 + top.n_joints)
+    values = sm.with_derived(ca.vertcat(sm.kinematic_rates, sm.full_residual(acc)))
     return _seeded("ropearm_linearize_dynamics", [sm.x, sm.u, sm.p, acc], values, [sm.x, sm.u, acc])
 
 
 def _output_function(top: Topology, block: str) -> ca.Function:
     """``(x, u, p, seed) -> (y_block, J seed)`` of one output block (J with respect to
     (x, u)); ``group_bending_rate`` is the time derivative of ``group_bending``."""
-    from .compiled import symbolic_model
+    from .compiled import analysis_graph
 
-    sm = symbolic_model(top)
+    sm = analysis_graph(top)
     if block == "group_bending_rate":
         bending = sm.y[sm.y_layout.slice("group_bending")]
-        xdot_q = ca.vertcat(sm.kinematic_rates, SX.zeros(top.nv, 1))
+        xdot_q = ca.vertcat(sm.kinematic_rates, type(sm.x).zeros(top.nv, 1))
         expr = ca.jtimes(bending, sm.x, xdot_q)
     else:
         expr = sm.y[sm.y_layout.slice(block)]
@@ -246,7 +241,7 @@ def _seeded(name: str, args: list, expr: SX, wrt: list) -> ca.Function:
     mode, when expr has fewer entries than wrt): one Jacobian column or row per seed."""
     wrt = ca.vertcat(*wrt)
     reverse = expr.numel() < wrt.numel()
-    seed = SX.sym("seed", expr.numel() if reverse else wrt.numel())
+    seed = type(expr).sym("seed", expr.numel() if reverse else wrt.numel())
     return ca.Function(
         name,
         [*args, seed],

@@ -21,7 +21,6 @@ import numpy as np
 import scipy.linalg as sla
 
 from .compiled import Model
-from .dynamics.algorithms import crba
 from .dynamics.symbolic import constraint_matrix, group_matrix
 from .dynamics.topology import Topology
 from .fileio import atomic_write
@@ -30,23 +29,20 @@ ZERO_FREQUENCY_HZ = 1e-6
 
 
 def _build_functions(top: Topology, exact: bool) -> dict[str, ca.Function]:
-    from .compiled import symbolic_model
+    from .compiled import analysis_graph
 
-    sm = symbolic_model(top)
+    sm = analysis_graph(top)
     nq = top.nq
     x, u, p = sm.x, sm.u, sm.p
-    if exact:
-        xdot = sm.with_derived(sm.xdot)
-        # exact linearization of the accelerations about a state (tangent coordinates)
-        return {"A": ca.Function("A", [x, u, p], [ca.jacobian(xdot[nq:], x[7:nq]), xdot[nq:]])}
-    # the composite-rigid-body algorithm on the symbolic chain: O(N^2), exact
-    rows = crba(sm.chain, sm.chain_state)
-    mass = sm.with_derived(ca.vertcat(*[ca.horzcat(*row) for row in rows]))
-    lengths = sm.with_derived(sm.y[sm.y_layout.slice("rope_length")])
     xdot = sm.with_derived(sm.xdot)
+    if exact:
+        # exact linearization of the accelerations about a state (tangent coordinates)
+        return {"A": ca.Function("A", [x, u, p], [ca.jacobian(xdot[nq:], x)[:, 7:nq], xdot[nq:]])}
+    mass = sm.with_derived(sm.mass_matrix())
+    lengths = sm.with_derived(sm.y[sm.y_layout.slice("rope_length")])
     return {
         "M": ca.Function("M", [x, p], [mass]),
-        "Jl": ca.Function("Jl", [x, u, p], [ca.jacobian(lengths, x[7:nq]), lengths, xdot[nq:]]),
+        "Jl": ca.Function("Jl", [x, u, p], [ca.jacobian(lengths, x)[:, 7:nq], lengths, xdot[nq:]]),
     }
 
 

@@ -361,13 +361,20 @@ def test_plan_jobs_of_a_job_list_open_as_two_arms(plan_dir, tmp_path):
     with start_viewer(src, port=0) as handle, viewer_client(handle.port):
         viewer = handle.viewer
         assert viewer.multi_job
+        # the session shows the run first and then writes the job status: wait for both
         s = wait_for(
-            lambda: next((x for x in viewer.sessions.values() if x.run is not None), None),
+            lambda: next(
+                (
+                    x
+                    for x in viewer.sessions.values()
+                    if "plan and naive replays" in x.job_status_md.content
+                ),
+                None,
+            ),
             30,
-            "a session showing the first job",
+            "a session showing the first job and its status",
         )
         assert s.job_id == "plan-1" and s.plan is not None and s.naive_scene is not None
-        assert "plan and naive replays" in s.job_status_md.content
         s.open_job("sim-1")
         assert s.plan is None and s.naive_scene is None and s.run is not None
         labels = s.job_dropdown.options

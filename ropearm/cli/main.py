@@ -38,9 +38,10 @@ def _load_json(path: str, what: str) -> Any:
 
 def model_choice(args: argparse.Namespace) -> dict[str, Any]:
     """``preset`` or ``model`` of a job from ``--preset`` / ``--model FILE.json``."""
+    codegen = {"codegen": args.codegen} if getattr(args, "codegen", "auto") != "auto" else {}
     if getattr(args, "model", None):
-        return {"model": _load_json(args.model, "--model")}
-    return {"preset": args.preset}
+        return {"model": _load_json(args.model, "--model"), **codegen}
+    return {"preset": args.preset, **codegen}
 
 
 def run_job(kind: str, fields: dict[str, Any], args: argparse.Namespace, **kwargs: Any):
@@ -363,6 +364,12 @@ def parser() -> argparse.ArgumentParser:
         g = sp.add_mutually_exclusive_group()
         g.add_argument("--preset", default="paper", help="preset name (default: paper)")
         g.add_argument("--model", metavar="FILE.json", help="model description file")
+        sp.add_argument(
+            "--codegen",
+            choices=["auto", "unrolled", "looped"],
+            default="auto",
+            help="generated code: unrolled, looped or by size (default: auto; docs/codegen.md)",
+        )
         sp.add_argument("--no-progress", action="store_true", help="no progress bar")
 
     s = sub.add_parser("simulate", help="run a fixed-step simulation in compiled code")

@@ -60,12 +60,23 @@ def _no_progress(stage: str, fraction: float) -> None:
     return None
 
 
-def generate_sources(top: Topology, out_dir: Path) -> dict:
-    """Write the generated C (and headers) of ``top`` to ``out_dir``; returns metadata."""
+def expression_graph(top: Topology):
+    """The expression graph that generates the code of ``top``: unrolled
+    (:class:`~ropearm.dynamics.symbolic.SymbolicModel`, SX) or looped
+    (:class:`~ropearm.dynamics.looped.model.LoopedModel`, MX over SX kernels)."""
+    if top.codegen == "looped":
+        from ..dynamics.looped.model import LoopedModel
+
+        return LoopedModel(top)
     from ..dynamics.symbolic import SymbolicModel
 
+    return SymbolicModel(top)
+
+
+def generate_sources(top: Topology, out_dir: Path) -> dict:
+    """Write the generated C (and headers) of ``top`` to ``out_dir``; returns metadata."""
     t0 = time.perf_counter()
-    sm = SymbolicModel(top)
+    sm = expression_graph(top)
     funcs = sm.functions()
     graph_s = time.perf_counter() - t0
     for name in funcs:
@@ -79,6 +90,7 @@ def generate_sources(top: Topology, out_dir: Path) -> dict:
         "graph_s": graph_s,
         "instructions": {n: int(f.n_instructions()) for n, f in funcs.items()},
         "generated": list(funcs),
+        "codegen": top.codegen,
         "sizes": {
             "nx": top.nx,
             "nu": sm.u_layout.size,

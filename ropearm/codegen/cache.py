@@ -22,7 +22,13 @@ import casadi
 PACKAGE_DIR = Path(__file__).resolve().parent.parent
 # the files that determine the generated library (not its Python binding): the expression
 # graph, the build, the compile path with its flags, the loop's C and its header
-SOURCE_GLOBS = ("dynamics/*.py", "codegen/build.py", "codegen/compile.py", "codegen/csrc/*")
+SOURCE_GLOBS = (
+    "dynamics/*.py",
+    "dynamics/looped/*.py",
+    "codegen/build.py",
+    "codegen/compile.py",
+    "codegen/csrc/*",
+)
 
 
 def cache_dir() -> Path:

@@ -44,6 +44,22 @@ def link_node(body: int) -> int:
     return 2 * body
 
 
+def composite_with_tip(mass, com: SX, icom: SX, mt, ct: SX, it: SX) -> tuple[SX, SX, SX]:
+    """Mass (kg), centre of mass (m) and inertia about it (kg*m^2) of a link (``mass``,
+    ``com``, ``icom``) and the tip rigidly fixed to it (``mt``, centre of mass ``ct``,
+    inertia ``it`` about it), all in the link frame."""
+    mtot = mass + mt
+    cc = (mass * com + mt * ct) / mtot
+    dl, dt = com - cc, ct - cc
+    icom = (
+        icom
+        + it
+        + mass * (ca.dot(dl, dl) * SX.eye(3) - ca.mtimes(dl, dl.T))
+        + mt * (ca.dot(dt, dt) * SX.eye(3) - ca.mtimes(dt, dt.T))
+    )
+    return mtot, cc, icom
+
+
 @dataclass
 class ChainState:
     """Poses and velocities of every node at one state (all symbolic).
@@ -107,20 +123,12 @@ class Chain:
         return inertia
 
     def _with_tip(self, mass, com: SX, icom: SX) -> tuple[SX, SX, SX]:
-        """Mass (kg), centre of mass (m, link frame) and inertia about it (kg*m^2) of the last
-        link with the tip, which is rigidly part of it: one composite body."""
+        """The last link with the tip, which is rigidly part of it: one composite body."""
         par = self.par
-        mt, ct = par["tip.mass"], self.tip_origin + par["tip.com"]
-        mtot = mass + mt
-        cc = (mass * com + mt * ct) / mtot
-        dl, dt = com - cc, ct - cc
-        icom = (
-            icom
-            + sp.sym_from6(par["tip.inertia"])
-            + mass * (ca.dot(dl, dl) * SX.eye(3) - ca.mtimes(dl, dl.T))
-            + mt * (ca.dot(dt, dt) * SX.eye(3) - ca.mtimes(dt, dt.T))
-        )
-        return mtot, cc, icom
+        return composite_with_tip(
+            mass, com, icom, par["tip.mass"], self.tip_origin + par["tip.com"],
+            sp.sym_from6(par["tip.inertia"]),
+        )  # fmt: skip
 
     def joint_rotations(self, angles) -> list:
         rj = [None]

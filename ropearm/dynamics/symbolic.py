@@ -38,6 +38,7 @@ from . import spatial as sp
 from .algorithms import aba, crba, crba_mapped, inverse_dynamics, rnea_bias
 from .chain import Chain, ChainState
 from .derived import DerivedParameters
+from .exports import ARG_NAMES, exported_functions, saddle_point_accelerations
 from .layout import input_layout, output_layout, parameter_layout, state_layout
 from .rope_network import RopeForces, rope_forces
 from .ropes import connecting_springs
@@ -309,6 +310,18 @@ class SymbolicModel:
             return ca.mtimes(t.T, full)
         return inverse_dynamics(self.chain, self.chain_state, wrenches.n, wrenches.f, tau, acc)
 
+    def mass_matrix(self) -> SX:
+        """M(q) in full coordinates (platform twist, joint rates) by the composite-rigid-body
+        algorithm: O(N^2) entries, exact."""
+        return ca.vertcat(*[ca.horzcat(*row) for row in crba(self.chain, self.chain_state)])
+
+    def full_residual(self, acc: SX) -> SX:
+        """``M(q) a - b(x, u)`` in full coordinates for full-coordinate accelerations ``acc``
+        (platform linear m/s^2 and angular rad/s^2, platform frame; joints rad/s^2), by
+        recursive Newton-Euler with every applied force (constraint forces excluded)."""
+        wrenches, tau = self.applied
+        return inverse_dynamics(self.chain, self.chain_state, wrenches.n, wrenches.f, tau, acc)
+
     # ------------------------------------------------------------------ diagnostics
     def _diagnostics(self, spring_energy: SX) -> None:
         """Energies (J), momenta (world; angular about the centre of mass) and the centre of
@@ -355,7 +368,6 @@ class SymbolicModel:
     def _expansion_ode(self) -> ca.Function:
         """xdot of the expansion formulation: M a = b + G^T lambda, G a = stabilisation."""
         args = [self.x, self.u, self.p, self.d]
-        top = self.top
         parts = ca.Function(
             "ropearm_expansion_parts",
             args,
@@ -363,41 +375,20 @@ class SymbolicModel:
         )
         mx = [ca.MX.sym(n, s.shape) for n, s in zip("xupd", args, strict=True)]
         mass, bias, kin, gamma = parts(*mx)
-        g = ca.DM(constraint_matrix(top))
-        sol = ca.solve(mass, ca.horzcat(bias, g.T), "ldl")
-        free, resp = sol[:, 0], sol[:, 1:]
-        lam = ca.solve(ca.mtimes(g, resp), gamma - ca.mtimes(g, free), "ldl")
-        acc = free + ca.mtimes(resp, lam)
-        return ca.Function(
-            "ropearm_ode", mx, [ca.vertcat(kin, acc)], ["x", "u", "p", "d"], ["xdot"]
-        )
+        acc = saddle_point_accelerations(mass, bias, constraint_matrix(self.top), gamma)
+        return ca.Function("ropearm_ode", mx, [ca.vertcat(kin, acc)], ARG_NAMES, ["xdot"])
 
     def functions(self) -> dict[str, ca.Function]:
-        """The CasADi functions that the generated C library exports.
-
-        ``ropearm_derived(p) -> d`` computes the derived parameters once per parameter set;
-        ``ropearm_ode(x, u, p, d) -> xdot`` and ``ropearm_outputs(x, u, p, d) -> y``.
-        """
-        args, names = [self.x, self.u, self.p, self.d], ["x", "u", "p", "d"]
+        """The CasADi functions that the generated C library exports
+        (:func:`~ropearm.dynamics.exports.exported_functions`)."""
         if self.top.formulation == "expansion":
             ode = self._expansion_ode()
         else:
-            ode = ca.Function("ropearm_ode", args, [self.xdot], names, ["xdot"])
-        out = {
-            "derived": ca.Function("ropearm_derived", [self.p], [self.d_expr], ["p"], ["d"]),
-            "ode": ode,
-            "outputs": ca.Function("ropearm_outputs", args, [self.y], names, ["y"]),
-        }
-        if self.top.jacobian:
-            dx = SX.sym("dx", self.x.numel())
-            out["ode_jvp"] = ca.Function(
-                "ropearm_ode_jvp",
-                [*args, dx],
-                [ca.jtimes(self.xdot, self.x, dx)],
-                [*names, "dx"],
-                ["jdx"],
+            ode = ca.Function(
+                "ropearm_ode", [self.x, self.u, self.p, self.d], [self.xdot], ARG_NAMES, ["xdot"]
             )
-        return out
+        derived = ca.Function("ropearm_derived", [self.p], [self.d_expr], ["p"], ["d"])
+        return exported_functions(self, derived, ode)
 
     def with_derived(self, expr: SX) -> SX:
         """``expr`` with the derived parameters substituted, a function of (x, u, p) only."""

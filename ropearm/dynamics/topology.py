@@ -11,6 +11,7 @@ formulation (``elastic``/``aba``, ``rigid-connecting`` or ``rigid`` with ``reduc
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import itertools
 import json
@@ -19,6 +20,12 @@ from dataclasses import dataclass
 from ..model.description import ELASTICITY_LAWS, ElasticityLaw, ModelDescription
 
 VARIANTS = ("elastic", "rigid-connecting", "rigid")
+CODEGEN_MODES = ("unrolled", "looped")
+#: the automatic choice loops above this many velocity coordinates plus rope divisions: the
+#: unrolled code is faster below it (benchmarks/bench_scale.py), the looped one builds in
+#: seconds at any size
+LOOPED_ABOVE = 1000
+
 FORMULATIONS = {
     "elastic": ("aba",),
     "rigid-connecting": ("reduced", "expansion"),
@@ -41,9 +48,12 @@ class Topology:
     formulation: str = "aba"
     jacobian: bool = False
     laws: tuple[ElasticityLaw, ...] | None = None
+    codegen: str = "unrolled"
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "laws", self._checked_laws())
+        if self.codegen not in CODEGEN_MODES:
+            raise ValueError(f"codegen: must be one of {list(CODEGEN_MODES)}, got {self.codegen!r}")
         if self.variant not in VARIANTS:
             raise ValueError(f"variant: must be one of {list(VARIANTS)}, got {self.variant!r}")
         allowed = FORMULATIONS[self.variant]
@@ -79,8 +89,11 @@ class Topology:
         variant: str = "elastic",
         formulation: str | None = None,
         jacobian: bool = False,
+        codegen: str | None = None,
     ) -> Topology:
-        """The topology of ``model``; ``capstan`` defaults to whether any rope has friction.
+        """The topology of ``model``; ``capstan`` defaults to whether any rope has friction;
+        ``codegen`` (``unrolled`` or ``looped``) to the faster one for the size
+        (:func:`automatic_codegen`).
 
         A frictionless topology compiles without the capstan terms (angles, sliding speeds,
         exponentials), which makes its right-hand side about twice as fast; its friction
@@ -96,7 +109,7 @@ class Topology:
             )
         if variant not in VARIANTS:
             raise ValueError(f"variant: must be one of {list(VARIANTS)}, got {variant!r}")
-        return cls(
+        top = cls(
             group_sizes=tuple(len(g.links) for g in model.groups),
             rope_bodies=tuple(tuple(p.body for p in r.points) for r in model.driving_ropes),
             capstan=bool(capstan),
@@ -105,10 +118,24 @@ class Topology:
             jacobian=bool(jacobian),
             laws=tuple(ElasticityLaw(r.law) for r in model.driving_ropes),
         )
+        return top.with_codegen(codegen or automatic_codegen(top))
+
+    def with_codegen(self, codegen: str) -> Topology:
+        """This topology with code generation mode ``codegen`` (checked: the looped mode
+        needs rope routes that go outwards one body at a time)."""
+        if codegen == "looped":
+            from .looped.indexing import looped_routing_problem
+
+            problem = looped_routing_problem(self)
+            if problem:
+                raise ValueError(f"codegen: {problem}")
+        return dataclasses.replace(self, codegen=codegen)
 
     def elastic(self) -> Topology:
         """The elastic counterpart (same structure and laws)."""
-        return Topology(self.group_sizes, self.rope_bodies, self.capstan, laws=self.laws)
+        return Topology(
+            self.group_sizes, self.rope_bodies, self.capstan, laws=self.laws, codegen=self.codegen
+        )
 
     @property
     def n_links(self) -> int:
@@ -176,9 +203,20 @@ class Topology:
             "formulation": self.formulation,
             "jacobian": self.jacobian,
             "laws": [law.value for law in self.laws],
+            "codegen": self.codegen,
         }
 
     def digest(self) -> str:
         """SHA-256 of :meth:`to_dict` (everything that determines the generated code)."""
         text = json.dumps(self.to_dict(), separators=(",", ":"))
         return hashlib.sha256(text.encode()).hexdigest()
+
+
+def automatic_codegen(top: Topology) -> str:
+    """``looped`` for arms above :data:`LOOPED_ABOVE` velocity coordinates plus rope
+    divisions whose routing it can express, ``unrolled`` otherwise."""
+    from .looped.indexing import looped_routing_problem
+
+    if top.nv + top.n_divisions > LOOPED_ABOVE and looped_routing_problem(top) is None:
+        return "looped"
+    return "unrolled"

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from ..compiled import Model, symbolic_model
+from ..compiled import Model, analysis_graph
 from .variables import K_INPUT, K_P, K_P_RANGE, K_STATE, K_X0, K_Y, K_Y_QUAT, K_Y_SUM, Variable
 
 QUATERNION = slice(3, 7)  # state entries of the platform quaternion (w, x, y, z)
@@ -73,7 +73,7 @@ def _known_columns(v: Variable) -> tuple[str, list[int]]:
 
 def dependencies(model: Model, vars_: list[Variable]) -> Dependencies:
     """The dependencies of every output of the FMU of ``model`` with variables ``vars_``."""
-    sm = symbolic_model(model.topology)
+    sm = analysis_graph(model.topology)
     y = sm.with_derived(sm.y)  # y(x, u, p)
     dy = {"x": _pattern(y, sm.x), "u": _pattern(y, sm.u), "p": _pattern(y, sm.p)}
     nx = model.nx

@@ -118,7 +118,12 @@ def description_of(job: Job) -> ModelDescription:
 
 def model_options(job: Job) -> dict[str, Any]:
     """The options of :class:`ropearm.Model` a job needs (variant, formulation, capstan,
-    jacobian). The analyses work on the elastic model."""
+    jacobian, codegen). The analyses work on the elastic model."""
+    codegen = None if getattr(job, "codegen", "auto") == "auto" else job.codegen
+    return {**_variant_options(job), "codegen": codegen}
+
+
+def _variant_options(job: Job) -> dict[str, Any]:
     if isinstance(job, SimulationJob):
         return {
             "variant": job.variant,
@@ -160,8 +165,9 @@ def topology_of(job: Job, description: ModelDescription):
     except ModelError:
         raise
     except ValueError as exc:
-        name = "method" if opts["jacobian"] else "formulation"
-        raise ModelError(name, str(exc).split(": ", 1)[-1]) from None
+        field, _, message = str(exc).partition(": ")
+        name = field if field == "codegen" else "method" if opts["jacobian"] else "formulation"
+        raise ModelError(name, message or str(exc)) from None
 
 
 def build_model(job: Job, progress: ProgressFn | None = None):
@@ -207,6 +213,7 @@ def step_job(job: SimulationJob) -> StepJob:
     return StepJob(
         preset=job.preset,
         model=job.model,
+        codegen=job.codegen,
         variant=job.variant,
         formulation=job.formulation,
         method=job.method,

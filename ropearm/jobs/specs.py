@@ -16,6 +16,7 @@ from pydantic import BaseModel, ConfigDict, Field, StrictBool, field_validator
 
 Variant = Literal["elastic", "rigid-connecting", "rigid"]
 Formulation = Literal["reduced", "expansion"]
+Codegen = Literal["auto", "unrolled", "looped"]
 ExplicitMethod = Literal["euler", "rk2", "rk3", "rk4"]
 SimulationMethod = Literal["euler", "rk2", "rk3", "rk4", "implicit-midpoint"]
 KINDS = ("simulation", "modal", "stability", "fmu", "sweep", "step", "linearize", "plan")
@@ -36,6 +37,12 @@ class ModelChoice(BaseModel):
     )
     model: dict[str, Any] | None = Field(
         None, description="a full model description (JSON of `ropearm preset show NAME --json`)"
+    )
+    codegen: Codegen = Field(
+        "auto",
+        description="generated code: 'unrolled' (straight-line, fastest for small arms), "
+        "'looped' (kernels in loops, builds in seconds at any size) or 'auto' (by size; "
+        "docs/codegen.md)",
     )
 
 

@@ -1,0 +1,441 @@
+"""The expression graph of one topology in looped form (CasADi MX over SX kernels).
+
+The same model as :class:`ropearm.dynamics.symbolic.SymbolicModel`, the same inputs,
+outputs and variants, but every repeated structure is one kernel called in a loop
+(``map`` for independent steps, ``mapaccum`` for the recursions along the chain and the
+scans along a rope), so the generated C grows with the number of kernel kinds, not with the
+number of links and rope divisions. The recursions stay O(N): the joint-space dynamics is
+the articulated-body algorithm (``aba``), or for the ``reduced`` rigid formulations the
+group-coordinate mass matrix from one unit-acceleration Newton-Euler pass per group
+coordinate (``T^T M T``) and Newton-Euler for the bias.
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+
+from .. import spatial as sp
+from ..exports import ARG_NAMES, exported_functions, saddle_point_accelerations
+from ..layout import input_layout, output_layout, parameter_layout, state_layout
+from ..topology import Topology
+from . import chain_kernels as ck
+from .derived import derived_function, derived_pack, joint_frames
+from .indexing import RopeIndex, group_sum, looped_routing_problem, pair_difference, sparse_dm
+from .ropes import rope_network
+
+SX, MX = ca.SX, ca.MX
+
+#: the row-major order of a column-major 3 x 3 (``body_rotation`` output)
+ROW_MAJOR = [0, 3, 6, 1, 4, 7, 2, 5, 8]
+
+
+def _platform_kernel() -> ca.Function:
+    """Platform rotation (column major), origin velocity in the world and quaternion rate."""
+    from ..symbolic import quaternion_rate
+
+    quat, lin, ang = SX.sym("quat", 4), SX.sym("lin", 3), SX.sym("ang", 3)
+    rot = sp.quat_to_matrix(quat)
+    return ca.Function(
+        "ropearm_k_platform",
+        [quat, lin, ang],
+        [ca.reshape(rot, 9, 1), ca.mtimes(rot, lin), quaternion_rate(quat, ang)],
+    )
+
+
+def _external_kernel() -> ca.Function:
+    """The input wrenches (world) as body wrenches of the platform and the last link."""
+    rw0, rwl, tip = SX.sym("rw0", 9), SX.sym("rw_last", 9), SX.sym("tip_origin", 3)
+    fp, tp, ft, tt = (SX.sym(n, 3) for n in ("fp", "tp", "ft", "tt"))
+    r0, rl = ck.mat3(rw0), ck.mat3(rwl)
+    f_tip = ca.mtimes(rl.T, ft)
+    return ca.Function(
+        "ropearm_k_external",
+        [rw0, rwl, tip, fp, tp, ft, tt],
+        [ca.vertcat(ca.mtimes(r0.T, tp), ca.mtimes(r0.T, fp)),
+         ca.vertcat(ca.mtimes(rl.T, tt) + ca.cross(tip, f_tip), f_tip)],
+    )  # fmt: skip
+
+
+def _aba_root_kernel() -> ca.Function:
+    """The platform's acceleration: its articulated inertia with the chain's, solved."""
+    inertia, w, v = SX.sym("inertia", ck.INERTIA), SX.sym("w", 3), SX.sym("v", 3)
+    fn, ff = SX.sym("fn", 3), SX.sym("ff", 3)
+    carry, c = ck.ARTICULATED.sym("chain")
+    body = ck.inertia_of(inertia)
+    ia = sp.ArticulatedInertia.of_body(body) + ck.articulated_of(c["ia"])
+    pn, pf = ck._bias(body, w, v, fn, ff)
+    aw, av = ia.solve(-(pn + c["pn"]), -(pf + c["pf"]))
+    return ca.Function("ropearm_k_aba_root", [inertia, w, v, fn, ff, carry], [aw, av])
+
+
+def _rnea_root_kernel() -> ca.Function:
+    """The platform's generalized force (force, moment; platform frame) in Newton-Euler."""
+    inertia, w, v = SX.sym("inertia", ck.INERTIA), SX.sym("w", 3), SX.sym("v", 3)
+    fn, ff, acc = SX.sym("fn", 3), SX.sym("ff", 3), SX.sym("acc", 6)
+    carry = SX.sym("chain", 6)
+    body = ck.inertia_of(inertia)
+    pn, pf = ck._bias(body, w, v, fn, ff)
+    an, af = body.times(acc[0:3], acc[3:6])
+    pn, pf = pn + an + carry[0:3], pf + af + carry[3:6]
+    return ca.Function("ropearm_k_rnea_root", [inertia, w, v, fn, ff, acc, carry], [pf, pn])
+
+
+def _body_diagnostics_kernel() -> ca.Function:
+    """Kinetic energy (J), world momenta (linear; angular about the world origin), mass
+    (kg) and world first moment (kg*m) of one body."""
+    inertia, w, v = SX.sym("inertia", ck.INERTIA), SX.sym("w", 3), SX.sym("v", 3)
+    rw, pw = SX.sym("rw", 9), SX.sym("pw", 3)
+    body, rot = ck.inertia_of(inertia), ck.mat3(rw)
+    hn, hf = body.times(w, v)
+    lin = ca.mtimes(rot, hf)
+    return ca.Function(
+        "ropearm_k_body_diagnostics",
+        [inertia, w, v, rw, pw],
+        [ca.vertcat(0.5 * (ca.dot(w, hn) + ca.dot(v, hf)), lin,
+                    ca.mtimes(rot, hn) + ca.cross(pw, lin), body.mass,
+                    body.mass * pw + ca.mtimes(rot, body.first_moment))],
+    )  # fmt: skip
+
+
+def _cholesky_kernel(n: int) -> ca.Function:
+    """``x`` with ``M x = b`` for a symmetric positive definite n x n M (unrolled)."""
+    m, b = SX.sym("M", n, n), SX.sym("b", n)
+    rows = [[m[i, j] for j in range(n)] for i in range(n)]
+    x = sp.cholesky_solve(rows, [b[i] for i in range(n)])
+    return ca.Function("ropearm_k_cholesky", [m, b], [ca.vertcat(*x)])
+
+
+def _reversed(m: MX) -> MX:
+    return m[:, list(range(m.size2() - 1, -1, -1))]
+
+
+class LoopedModel:
+    """Symbols, expressions and CasADi functions of one topology (and variant), looped."""
+
+    def __init__(self, top: Topology) -> None:
+        problem = looped_routing_problem(top)
+        if problem:
+            raise ValueError(f"codegen: {problem}")
+        self.top = top
+        self.x_layout = state_layout(top)
+        self.u_layout = input_layout(top)
+        self.p_layout = parameter_layout(top)
+        self.y_layout = output_layout(top)
+        self.index = RopeIndex.of(top)
+        self.d_pack = derived_pack(top, self.index)
+        self.x = MX.sym("x", self.x_layout.size)
+        self.u = MX.sym("u", self.u_layout.size)
+        self.p = MX.sym("p", self.p_layout.size)
+        self.d = MX.sym("d", self.d_pack.size)
+        self.derived = derived_function(top, self.index)
+        self._build()
+
+    # ------------------------------------------------------------------ build
+    def _build(self) -> None:
+        top, n = self.top, self.top.n_links
+        X, U = self.x_layout.unpack(self.x), self.u_layout.unpack(self.u)
+        par = self.p_layout.unpack(self.p)
+        D = {name: self.d[a:b] for name, (a, b) in self.d_pack.offsets.items()}
+        self.inertia = ca.reshape(D["inertia"], ck.INERTIA, n + 1)
+        self.angles, self.rates = self._full_coordinates(X)
+        rw0, pos_rate, quat_rate = _platform_kernel()(
+            X["quaternion"], X["linear_velocity"], X["angular_velocity"]
+        )
+        self.offsets, fixed = joint_frames(top, par)
+        self._outward(X, rw0, fixed)
+        ropes_mode = "tension" if top.variant == "rigid" else "elastic"
+        self.ropes = rope_network(
+            top, self.index, par, D,
+            {"rel": self.joint["rel"], "offset": self.offsets},
+            self.twists, U["drive"], U["drive_rate"], ropes_mode,
+        )  # fmt: skip
+        self.tip_origin = ca.vertcat(0, 0, par["links.length"][n - 1]) + par["tip.offset"]
+        self.wrenches = self.ropes.wrenches + self._external(U)
+        self.tau, self.spring_energy = self._connecting_torques(par, D)
+        rates = X["group_rates" if top.formulation == "reduced" else "joint_rates"]
+        self.kinematic_rates = ca.vertcat(pos_rate, quat_rate, rates)
+        self._formulation(par)
+        self._diagnostics()
+        self.joint_forces = self.tau
+        self.rope_wrenches = ca.vec(
+            ca.vertcat(self.ropes.wrenches[3:6, :], self.ropes.wrenches[0:3, :])
+        )
+        self.y = self._outputs()
+
+    def _full_coordinates(self, X: dict) -> tuple[MX, MX]:
+        if self.top.formulation != "reduced":
+            return X["joint_angles"], X["joint_rates"]
+        from ..symbolic import group_matrix
+
+        t = sparse_dm(group_matrix(self.top)[6:, 6:])
+        return ca.mtimes(t, X["group_angles"]), ca.mtimes(t, X["group_rates"])
+
+    def _outward(self, X: dict, rw0: MX, fixed: MX) -> None:
+        """Poses, twists and velocity-product accelerations of every joint and body."""
+        top, n = self.top, self.top.n_links
+        steps = ck.JOINT_IN.args(
+            {
+                "angle": ca.reshape(self.angles, 2, n),
+                "rate": ca.reshape(self.rates, 2, n),
+                "offset": self.offsets,
+                "fixed": fixed,
+            }
+        )
+        carry = [rw0, X["position"], X["angular_velocity"], X["linear_velocity"]]
+        if top.capstan:
+            carry.append(MX.zeros(6, 1))
+        kernel = ck.outward_kernel(top.capstan)
+        links, *per_step = kernel.mapaccum("ropearm_outward", n)(ca.vertcat(*carry), *steps)
+        self.joint = dict(zip([name for name, _ in ck.JOINT_OUT.fields], per_step, strict=True))
+        self.rw = ca.horzcat(rw0, links[0:9, :])
+        self.pw = ca.horzcat(X["position"], links[9:12, :])
+        self.w = ca.horzcat(X["angular_velocity"], links[12:15, :])
+        self.v = ca.horzcat(X["linear_velocity"], links[15:18, :])
+        self.twists = ca.horzcat(MX.zeros(6, 1), links[18:24, :]) if top.capstan else None
+        self.geometry = {"rjc": self.joint["rjc"], "rjl": self.joint["rjl"], "offset": self.offsets}
+        self.product_rates = {name: self.joint[name] for name, _ in ck.RATES.fields}
+
+    def _external(self, U: dict) -> MX:
+        n = self.top.n_links
+        platform, last = _external_kernel()(
+            self.rw[:, 0], self.rw[:, n], self.tip_origin, U["platform_force"],
+            U["platform_torque"], U["tip_force"], U["tip_torque"],
+        )  # fmt: skip
+        return ca.horzcat(platform, MX.zeros(6, n - 1), last)
+
+    def _connecting_torques(self, par: dict, D: dict) -> tuple[MX, MX]:
+        """Joint torques (N*m) and elastic energy (J) of the connecting ropes."""
+        top = self.top
+        pairs = top.coupled_pairs()
+        if top.variant != "elastic" or not pairs:
+            return MX.zeros(top.n_joints, 1), MX(0.0)
+        c = pair_difference(top)
+        groups = [g for g, _i0, _i1 in pairs]
+        dq = ca.mtimes(sparse_dm(c), self.angles)
+        dr = ca.mtimes(sparse_dm(c), self.rates)
+        kc = D["kc"][groups]
+        t = kc * (dq + par["groups.damping"][groups] * dr)
+        tau = ca.mtimes(sparse_dm(-c.T), t)
+        return tau, ca.sum1(0.5 * kc * dq * dq)
+
+    # ------------------------------------------------------------------ dynamics
+    def _link_loads(self) -> dict[str, MX]:
+        """Every link's :data:`~.chain_kernels.LINK_LOAD` (one column per link)."""
+        return {
+            "inertia": self.inertia[:, 1:],
+            "fn": self.wrenches[0:3, 1:],
+            "ff": self.wrenches[3:6, 1:],
+            "w": self.w[:, 1:],
+            "v": self.v[:, 1:],
+        }
+
+    def _formulation(self, par: dict) -> None:
+        self.xdot = self.mass_matrix_expr = self.bias_expr = self.stab_rhs = None
+        if self.top.formulation == "aba":
+            self.qdd = self._aba()
+        elif self.top.formulation == "reduced":
+            self.qdd = self._reduced()
+        else:
+            self._expansion_parts(par)
+            return
+        self.xdot = ca.vertcat(self.kinematic_rates, self.qdd)
+
+    def _aba(self) -> MX:
+        n = self.top.n_links
+        tau = ca.reshape(self.tau, 2, n)
+        inward = ck.aba_inward_kernel().mapaccum("ropearm_aba_inward", n)
+        steps = [
+            *ck.LINK_LOAD.args(self._link_loads()), tau, *ck.GEOMETRY.args(self.geometry),
+            *ck.RATES.args(self.product_rates),
+        ]  # fmt: skip
+        carries, *projection = inward(
+            MX.zeros(ck.ARTICULATED.size, 1), *[_reversed(a) for a in steps]
+        )
+        aw, av = _aba_root_kernel()(
+            self.inertia[:, 0], self.w[:, 0], self.v[:, 0], self.wrenches[0:3, 0],
+            self.wrenches[3:6, 0], carries[:, n - 1],
+        )  # fmt: skip
+        outward = ck.aba_outward_kernel().mapaccum("ropearm_aba_outward", n)
+        _, qdd = outward(
+            ca.vertcat(aw, av), *ck.GEOMETRY.args(self.geometry),
+            *ck.RATES.args(self.product_rates), *[_reversed(a) for a in projection],
+        )  # fmt: skip
+        return ca.vertcat(av, aw, ca.vec(qdd))
+
+    def _rnea(self, acc: MX, loads: dict, rates: dict, platform: dict, geometry: dict) -> MX:
+        """``M a - b`` (without the joint forces) by Newton-Euler for the accelerations
+        ``acc`` (platform linear, angular, joints) with the link ``loads``, the
+        velocity-product accelerations ``rates``, the platform's ``inertia``, twist (``w``,
+        ``v``) and ``wrench`` and the joint ``geometry``."""
+        n = self.top.n_links
+        platform_acc = ca.vertcat(acc[3:6], acc[0:3])
+        outward = ck.rnea_outward_kernel().mapaccum("ropearm_rnea_outward", n)
+        link_acc = outward(
+            platform_acc, *ck.GEOMETRY.args(geometry), *ck.RATES.args(rates),
+            ca.reshape(acc[6:], 2, n),
+        )  # fmt: skip
+        inward = ck.rnea_inward_kernel().mapaccum("ropearm_rnea_inward", n)
+        steps = [*ck.LINK_LOAD.args(loads), link_acc, *ck.GEOMETRY.args(geometry)]
+        carries, gen = inward(MX.zeros(6, 1), *[_reversed(a) for a in steps])
+        pf, pn = _rnea_root_kernel()(
+            platform["inertia"], platform["w"], platform["v"], platform["wrench"][0:3],
+            platform["wrench"][3:6], platform_acc, carries[:, n - 1],
+        )  # fmt: skip
+        return ca.vertcat(pf, pn, ca.vec(_reversed(gen)))
+
+    def _bias(self) -> MX:
+        """``b = Q - C(q, v)`` (generalized forces, full coordinates)."""
+        return -self.full_residual(MX.zeros(6 + self.top.n_joints, 1))
+
+    def _mass_columns(self, columns: np.ndarray) -> MX:
+        """``M(q) columns`` (full coordinates) by one unit-acceleration Newton-Euler pass per
+        column, mapped over the columns: no velocities, no applied forces."""
+        n = self.top.n_links
+        inertia = MX.sym("inertia", self.inertia.shape)
+        geometry = {name: MX.sym(name, rows, n) for name, rows in ck.GEOMETRY.fields}
+        acc = MX.sym("acc", columns.shape[0])
+        zero = MX.zeros(3, n)
+        loads = {"inertia": inertia[:, 1:], "fn": zero, "ff": zero, "w": zero, "v": zero}
+        rates = {name: zero for name, _ in ck.RATES.fields}
+        platform = {"inertia": inertia[:, 0], "w": MX.zeros(3, 1), "v": MX.zeros(3, 1),
+                    "wrench": MX.zeros(6, 1)}  # fmt: skip
+        column = self._rnea(acc, loads, rates, platform, geometry)
+        args = [inertia, *ck.GEOMETRY.args(geometry)]
+        f = ca.Function("ropearm_mass_column", [*args, acc], [column])
+        return f.map(columns.shape[1])(
+            self.inertia, *ck.GEOMETRY.args(self.geometry), ca.DM(columns)
+        )
+
+    def _reduced(self) -> MX:
+        """Group-coordinate accelerations of ``T^T M T a_r = T^T b``."""
+        from ..symbolic import group_matrix
+
+        t = group_matrix(self.top)
+        m_r = ca.mtimes(sparse_dm(t.T), self._mass_columns(t))
+        rhs = ca.mtimes(sparse_dm(t.T), self._bias())
+        return _cholesky_kernel(t.shape[1])(m_r, rhs)
+
+    def _expansion_parts(self, par: dict) -> None:
+        from ..symbolic import constraint_matrix
+
+        nv = 6 + self.top.n_joints
+        self.mass_matrix_expr = self._mass_columns(np.eye(nv))
+        self.bias_expr = self._bias()
+        g = constraint_matrix(self.top)
+        gq = ca.mtimes(sparse_dm(g[:, 6:]), self.angles)
+        gv = ca.mtimes(sparse_dm(g), self.x[self.top.nq :])
+        self.stab_rhs = -par["stabilization.alpha"] * gv - par["stabilization.beta"] * gq
+
+    def mass_matrix(self) -> MX:
+        """M(q) in full coordinates (platform twist, joint rates): one unit-acceleration
+        Newton-Euler pass per column, O(N^2)."""
+        return self._mass_columns(np.eye(6 + self.top.n_joints))
+
+    def full_residual(self, acc: MX) -> MX:
+        """``M(q) a - b(x, u)`` in full coordinates for full-coordinate accelerations ``acc``
+        (as :meth:`SymbolicModel.full_residual`)."""
+        platform = {"inertia": self.inertia[:, 0], "w": self.w[:, 0], "v": self.v[:, 0],
+                    "wrench": self.wrenches[:, 0]}  # fmt: skip
+        residual = self._rnea(acc, self._link_loads(), self.product_rates, platform, self.geometry)
+        return residual - ca.vertcat(MX.zeros(6, 1), self.tau)
+
+    def with_derived(self, expr: MX) -> MX:
+        """``expr`` with the derived parameters computed from p: a function of (x, u, p)."""
+        return ca.substitute(expr, self.d, self.derived(self.p))
+
+    # ------------------------------------------------------------------ diagnostics
+    def _diagnostics(self) -> None:
+        nb = self.top.n_links + 1
+        per_body = _body_diagnostics_kernel().map(nb)(self.inertia, self.w, self.v, self.rw,
+                                                      self.pw)  # fmt: skip
+        totals = ca.sum2(per_body)
+        self.kinetic_energy = totals[0]
+        self.linear_momentum = totals[1:4]
+        angular_origin = totals[4:7]
+        self.com = totals[8:11] / totals[7]
+        self.angular_momentum = angular_origin - ca.cross(self.com, self.linear_momentum)
+        self.potential_energy = self.spring_energy + self.ropes.energy
+
+    def _constraint_violation(self) -> MX:
+        top = self.top
+        if not top.coupled_pairs():
+            return MX.zeros(2, 1)
+        c = sparse_dm(pair_difference(top))
+        return ca.vertcat(
+            ca.fmax(0.0, ca.mmax(ca.fabs(ca.mtimes(c, self.angles)))),
+            ca.fmax(0.0, ca.mmax(ca.fabs(ca.mtimes(c, self.rates)))),
+        )
+
+    def _outputs(self) -> MX:
+        top, n = self.top, self.top.n_links
+        last_rot = ck.mat3(self.rw[:, n])
+        blocks = {
+            "body_position": ca.vec(self.pw),
+            "body_rotation": ca.vec(self.rw[ROW_MAJOR, :]),
+            "tip_position": self.pw[:, n] + ca.mtimes(last_rot, self.tip_origin),
+            "tip_rotation": self.rw[ROW_MAJOR, n],
+            "tension": self.ropes.tensions,
+            "rope_length": self.ropes.lengths,
+            "group_bending": ca.mtimes(sparse_dm(group_sum(top)), self.angles),
+            "constraint_violation": self._constraint_violation(),
+            "kinetic_energy": self.kinetic_energy,
+            "spring_energy": self.spring_energy,
+            "rope_energy": self.ropes.energy,
+            "linear_momentum": self.linear_momentum,
+            "angular_momentum": self.angular_momentum,
+            "com": self.com,
+        }
+        parts = []
+        for name, shape in self.y_layout.blocks:
+            block = blocks[name]
+            if block.numel() != int(np.prod(shape)):
+                raise AssertionError(f"output {name}: {block.numel()} values for shape {shape}")
+            parts.append(ca.vec(block))
+        return ca.vertcat(*parts)
+
+    # ------------------------------------------------------------------ functions
+    def _expansion_ode(self) -> ca.Function:
+        """xdot of the expansion formulation: M a = b + G^T lambda, G a = stabilisation."""
+        from ..symbolic import constraint_matrix
+
+        g = constraint_matrix(self.top)
+        self.qdd = saddle_point_accelerations(self.mass_matrix_expr, self.bias_expr, g,
+                                              self.stab_rhs)  # fmt: skip
+        self.xdot = ca.vertcat(self.kinematic_rates, self.qdd)
+        return self._ode()
+
+    def _ode(self) -> ca.Function:
+        return ca.Function(
+            "ropearm_ode", [self.x, self.u, self.p, self.d], [self.xdot], ARG_NAMES, ["xdot"]
+        )
+
+    def functions(self) -> dict[str, ca.Function]:
+        """The CasADi functions the generated C library exports
+        (:func:`~ropearm.dynamics.exports.exported_functions`)."""
+        ode = self._expansion_ode() if self.top.formulation == "expansion" else self._ode()
+        return exported_functions(self, self.derived, ode)
+
+    def analysis_functions(self) -> dict[str, ca.Function]:
+        """Functions of (x, u, p) for analysis and tests (the derived parameters computed
+        inside), as :meth:`SymbolicModel.analysis_functions`."""
+        if self.top.formulation == "expansion" and self.xdot is None:
+            self._expansion_ode()
+        exprs = {
+            "outputs": self.y,
+            "joint_forces": self.joint_forces,
+            "rope_wrenches": self.rope_wrenches,
+            "kinetic_energy": self.kinetic_energy,
+            "potential_energy": self.potential_energy,
+        }
+        if self.xdot is not None:
+            exprs["xdot"] = self.xdot
+            exprs["qdd"] = self.qdd
+        inner = ca.Function("inner", [self.x, self.u, self.p, self.d], list(exprs.values()))
+        x, u, p = (MX.sym(n, s.shape) for n, s in zip("xup", (self.x, self.u, self.p),
+                                                      strict=True))  # fmt: skip
+        values = inner(x, u, p, self.derived(p))
+        return {
+            k: ca.Function(f"ropearm_{k}", [x, u, p], [v], ["x", "u", "p"], [k])
+            for k, v in zip(exprs, values, strict=True)
+        }

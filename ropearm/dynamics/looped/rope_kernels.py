@@ -1,0 +1,147 @@
+"""Kernels of the driving-rope network: one rope division, one interior point, one scan
+step or one rope per loop step.
+
+The same formulas as the unrolled :mod:`ropearm.dynamics.rope_network` and
+:mod:`ropearm.dynamics.ropes` (division ``j`` from point ``j-1`` to point ``j``, unit
+vectors in the frames of its start and end body, tension ``T_j`` pulling both ends together).
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+
+from ...model.description import ElasticityLaw
+from ..ropes import elastic_energy, regularised_angle, unstretched_length
+from .packing import Pack, mat3
+
+SX = ca.SX
+
+
+def division_kernel(with_rate: bool, ropes: int = 1) -> ca.Function:
+    """Length (m) and unit vectors (start and end body frame) of ``ropes`` divisions across
+    one joint whose end body has orientation ``rel`` (column major) and origin ``offset``
+    (m) in the start body's frame, from the points ``loc0`` (3 x ropes, start body frame, m)
+    to ``loc1`` (end body frame); with ``with_rate`` also their length rates (m/s) from the
+    two bodies' angular and linear velocities relative to the platform (``twist0``,
+    ``twist1``: w then v, body frames). The joint's pose is read once for all ``ropes``."""
+    rel, offset = SX.sym("rel", 9), SX.sym("offset", 3)
+    loc0, loc1 = SX.sym("loc0", 3, ropes), SX.sym("loc1", 3, ropes)
+    twist0, twist1 = SX.sym("twist0", 6), SX.sym("twist1", 6)
+    rot = mat3(rel)
+    lengths, starts, ends, rates = [], [], [], []
+    for k in range(ropes):
+        d = offset + ca.mtimes(rot, loc1[:, k]) - loc0[:, k]
+        length = ca.sqrt(ca.dot(d, d))
+        u_start = d * (1.0 / length)
+        u_end = ca.mtimes(rot.T, u_start)
+        lengths.append(length)
+        starts.append(u_start)
+        ends.append(u_end)
+        if with_rate:
+            v0 = twist0[3:6] + ca.cross(twist0[0:3], loc0[:, k])
+            v1 = twist1[3:6] + ca.cross(twist1[0:3], loc1[:, k])
+            rates.append(ca.dot(u_end, v1) - ca.dot(u_start, v0))
+    inputs = [rel, offset, loc0, loc1]
+    outputs = [ca.horzcat(*lengths), ca.horzcat(*starts), ca.horzcat(*ends)]
+    if with_rate:
+        inputs += [twist0, twist1]
+        outputs.append(ca.horzcat(*rates))
+    return ca.Function(f"ropearm_k_division_{ropes}", inputs, outputs)
+
+
+def straight_length_kernel() -> ca.Function:
+    """Length (m) of a division across a joint at the straight configuration (joint
+    rotation ``rel``, origin ``offset``; parameters only)."""
+    rel, offset = SX.sym("rel", 9), SX.sym("offset", 3)
+    loc0, loc1 = SX.sym("loc0", 3), SX.sym("loc1", 3)
+    d = offset + ca.mtimes(mat3(rel), loc1) - loc0
+    return ca.Function("ropearm_k_straight", [rel, offset, loc0, loc1], [ca.norm_2(d)])
+
+
+def inner_division_kernel() -> ca.Function:
+    """Length (m) and unit vector of a division inside one body (parameters only)."""
+    loc0, loc1 = SX.sym("loc0", 3), SX.sym("loc1", 3)
+    d = loc1 - loc0
+    return ca.Function("ropearm_k_inner", [loc0, loc1], [ca.norm_2(d), d / ca.norm_2(d)])
+
+
+def wrench_kernel(ropes: int = 1) -> ca.Function:
+    """The summed pull of ``ropes`` divisions across one joint, of tensions ``tension`` (N),
+    on the joint's start and end body: moment (about the body origin) and force, start body
+    then end body (body frames)."""
+    tension, u_start = SX.sym("tension", 1, ropes), SX.sym("u_start", 3, ropes)
+    u_end, loc0, loc1 = (
+        SX.sym("u_end", 3, ropes),
+        SX.sym("loc0", 3, ropes),
+        SX.sym("loc1", 3, ropes),
+    )
+    start, end = SX.zeros(6, 1), SX.zeros(6, 1)
+    for k in range(ropes):
+        f0 = tension[k] * u_start[:, k]
+        f1 = -tension[k] * u_end[:, k]
+        start += ca.vertcat(ca.cross(loc0[:, k], f0), f0)
+        end += ca.vertcat(ca.cross(loc1[:, k], f1), f1)
+    return ca.Function(
+        f"ropearm_k_wrench_{ropes}", [tension, u_start, u_end, loc0, loc1], [start, end]
+    )
+
+
+def angle_kernel() -> ca.Function:
+    """Wrap angle (rad) at an interior point from the unit vectors of the division before
+    and after it (in the point's body frame), regularised by ``eps``."""
+    u, w, eps = SX.sym("u", 3), SX.sym("w", 3), SX.sym("eps")
+    return ca.Function("ropearm_k_angle", [u, w, eps], [regularised_angle(u, w, eps)])
+
+
+def sum_scan_kernel() -> ca.Function:
+    """One step of a running sum that restarts at ``init`` where ``start`` is 1."""
+    acc, x, start, init = SX.sym("acc"), SX.sym("x"), SX.sym("start"), SX.sym("init")
+    return ca.Function(
+        "ropearm_k_sum_scan", [acc, x, start, init], [ca.if_else(start, init, acc) + x]
+    )
+
+
+def product_scan_kernel() -> ca.Function:
+    """One step of a running product that restarts at 1 where ``start`` is 1: the capstan
+    coefficients ``c_(j+1) = c_j exp(s_j theta_j)``."""
+    acc, factor, start = SX.sym("acc"), SX.sym("factor"), SX.sym("start")
+    return ca.Function(
+        "ropearm_k_product_scan", [acc, factor, start], [ca.if_else(start, 1.0, acc * factor)]
+    )
+
+
+ROPE_IN = Pack(
+    ("length", 1), ("weighted", 1), ("l0", 1), ("youngs_modulus", 1), ("area", 1), ("drive", 1)
+)
+
+
+def elastic_rope_kernel(law: ElasticityLaw) -> ca.Function:
+    """Motor-side tension T_1 (N) and elastic energy (J) of one elastic rope of path length
+    ``length`` (m), capstan-weighted length ``weighted`` (m), unstretched length ``l0`` (m)
+    and reel-in ``drive`` (m), as :func:`ropearm.dynamics.ropes.rope_tensions`."""
+    column, s = ROPE_IN.sym("rope")
+    ea = s["youngs_modulus"] * s["area"]
+    length, l0 = s["length"], s["l0"]
+    stretch = length + s["drive"] - l0
+    t1 = ea * ca.fmax(stretch, 0.0) / s["weighted"]
+    if law is ElasticityLaw.HOOKE:
+        t1 = t1 * (length / l0)
+    energy = elastic_energy(law, ea=ea, l0=l0, length=length, l_drive=s["drive"], stretch=stretch)
+    return ca.Function(f"ropearm_k_rope_{law.value}", [column], [ca.vertcat(t1, energy)])
+
+
+def tension_rope_kernel() -> ca.Function:
+    """T_1 = max(motor tension, 0) (N) and the potential ``T_1 l`` (J) of a rigid rope."""
+    t_motor, length = SX.sym("t_motor"), SX.sym("length")
+    t1 = ca.fmax(t_motor, 0.0)
+    return ca.Function("ropearm_k_rope_tension", [t_motor, length], [ca.vertcat(t1, t1 * length)])
+
+
+def unstretched_kernel(law: ElasticityLaw) -> ca.Function:
+    """l0 (m) of a rope from its straight length (m), E (Pa), A (m^2), pretension (N)."""
+    straight, e, a, t0 = SX.sym("straight"), SX.sym("E"), SX.sym("A"), SX.sym("T0")
+    return ca.Function(
+        f"ropearm_k_l0_{law.value}",
+        [straight, e, a, t0],
+        [unstretched_length(straight, e * a, t0, law)],
+    )
