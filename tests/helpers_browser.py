@@ -129,6 +129,13 @@ class OfflineGuard:
         assert not foreign, f"non-loopback connections: {foreign}"
 
 
+def laid_out_charts(page) -> int:
+    """How many uPlot charts of the page have a drawn canvas larger than 100 x 50 px."""
+    return page.locator(".uplot canvas").evaluate_all(
+        "els => els.filter((e) => e.width > 100 && e.height > 50).length"
+    )
+
+
 def _truthy(value: object) -> bool:
     if isinstance(value, np.ndarray):  # an image: success once one is returned
         return True

@@ -34,6 +34,7 @@ from helpers_browser import (
     changed_fraction,
     chromium_browser,
     coloured_fraction,
+    laid_out_charts,
     region,
     screenshot,
     set_slider,
@@ -534,12 +535,7 @@ def test_viewer_plays_switches_views_and_selects_a_mode(browser, run_file, artif
             page.get_by_text("Rope tension at the motor").wait_for(timeout=15_000)
             page.get_by_text("Tension along the rope (capstan profile)").wait_for()
             wait_for(
-                lambda: (
-                    page.locator(".uplot canvas").evaluate_all(
-                        "els => els.filter((e) => e.width > 100 && e.height > 50).length"
-                    )
-                    >= 4
-                ),
+                lambda: laid_out_charts(page) >= 4,
                 15,
                 "four charts laid out",
             )

@@ -29,6 +29,7 @@ from helpers_browser import (
     VIEWPORT,
     OfflineGuard,
     chromium_browser,
+    laid_out_charts,
     region,
     screenshot,
     wait_for,
@@ -508,12 +509,7 @@ def test_browser_draws_both_arms_and_the_plan_tab(browser, plan_dir):
             page.get_by_text("Platform attitude change", exact=True).wait_for(timeout=15_000)
             page.get_by_text("residual vibration (µJ)").wait_for()
             wait_for(
-                lambda: (
-                    page.locator(".uplot canvas").evaluate_all(
-                        "els => els.filter((e) => e.width > 100 && e.height > 50).length"
-                    )
-                    >= 2
-                ),
+                lambda: laid_out_charts(page) >= 2,
                 15,
                 "the two charts of the Plan tab laid out",
             )

@@ -25,11 +25,30 @@ def body_momenta(chain: Chain, cs: ChainState) -> dict[int, tuple[SX, SX]]:
     return {i: chain.inertia[i].times(cs.w[i], cs.v[i]) for i in body_nodes(chain)}
 
 
+def body_kinetic_energy(w: SX, v: SX, hn: SX, hf: SX) -> SX:
+    """Kinetic energy (J) ``1/2 v . I v`` of a body with twist ``(w, v)`` and momentum
+    ``(hn, hf)`` (body frame)."""
+    return 0.5 * (ca.dot(w, hn) + ca.dot(v, hf))
+
+
+def body_world_momentum(rot: SX, pos: SX, hn: SX, hf: SX) -> tuple[SX, SX]:
+    """Linear momentum (kg*m/s) and angular momentum about the world origin (kg*m^2/s) of a
+    body at ``(rot, pos)`` with momentum ``(hn, hf)`` (body frame, about its origin), world
+    frame."""
+    lin = ca.mtimes(rot, hf)
+    return lin, ca.mtimes(rot, hn) + ca.cross(pos, lin)
+
+
+def body_world_first_moment(rot: SX, pos: SX, body) -> SX:
+    """``m c`` (kg*m) of a body's centre of mass c in the world."""
+    return body.mass * pos + ca.mtimes(rot, body.first_moment)
+
+
 def kinetic_energy(cs: ChainState, momenta: dict[int, tuple[SX, SX]]) -> SX:
     """Kinetic energy (J) of the whole system, ``1/2 sum v_i . I_i v_i``."""
     ke = SX(0.0)
     for i, (hn, hf) in momenta.items():
-        ke = ke + 0.5 * (ca.dot(cs.w[i], hn) + ca.dot(cs.v[i], hf))
+        ke = ke + body_kinetic_energy(cs.w[i], cs.v[i], hn, hf)
     return ke
 
 
@@ -38,9 +57,9 @@ def momentum(cs: ChainState, momenta: dict[int, tuple[SX, SX]]) -> tuple[SX, SX]
     whole system, world frame."""
     lin, ang = SX.zeros(3, 1), SX.zeros(3, 1)
     for i, (hn, hf) in momenta.items():
-        pf = ca.mtimes(cs.rw[i], hf)
-        lin = lin + pf
-        ang = ang + ca.mtimes(cs.rw[i], hn) + ca.cross(cs.pw[i], pf)
+        body_lin, body_ang = body_world_momentum(cs.rw[i], cs.pw[i], hn, hf)
+        lin = lin + body_lin
+        ang = ang + body_ang
     return lin, ang
 
 
@@ -50,7 +69,7 @@ def centre_of_mass(chain: Chain, cs: ChainState) -> SX:
     for i in body_nodes(chain):
         body = chain.inertia[i]
         mass = mass + body.mass
-        first_moment = first_moment + body.mass * cs.pw[i] + ca.mtimes(cs.rw[i], body.first_moment)
+        first_moment = first_moment + body_world_first_moment(cs.rw[i], cs.pw[i], body)
     return first_moment / mass
 
 

@@ -19,7 +19,13 @@ import casadi as ca
 
 from .chain import Chain, ChainState, link_node
 from .derived import DerivedParameters
-from .ropes import capstan_coefficients, regularised_angle, rope_tensions, unstretched_length
+from .ropes import (
+    capstan_coefficients,
+    prescribed_motor_tension,
+    regularised_angle,
+    rope_tensions,
+    unstretched_length,
+)
 
 SX = ca.SX
 
@@ -203,6 +209,6 @@ def prescribed_tensions(
     its path length (m) and the potential ``T_1 l`` (J) of the constant tension."""
     n = len(lengths)
     length = sum(lengths[1:], lengths[0])
-    t1 = ca.fmax(t1, 0.0)
+    t1, energy = prescribed_motor_tension(t1, length)
     coeff = capstan_coefficients(n, angles, slides, friction, v_eps)
-    return [coeff[j] * t1 for j in range(n)], length, t1 * length
+    return [coeff[j] * t1 for j in range(n)], length, energy

@@ -98,13 +98,35 @@ def rope_tensions(
     weighted = (
         length if angles is None else sum((coeff[j] * lengths[j] for j in range(1, n)), lengths[0])
     )
+    t1, stretch = motor_tension(
+        law, ea=ea, l0=l0, length=length, weighted=weighted, l_drive=l_drive
+    )
+    tensions = [coeff[j] * t1 for j in range(n)]
+    energy = elastic_energy(law, ea=ea, l0=l0, length=length, l_drive=l_drive, stretch=stretch)
+    return tensions, length, energy
+
+
+def connecting_stiffness(area, youngs_modulus, joint_radius, spring_length):
+    """Torsion stiffness (N*m/rad) of a group's connecting ropes: two ropes of axial
+    stiffness E A / L at the joint radius, ``2 A E r^2 / L``."""
+    return 2.0 * area * youngs_modulus * joint_radius**2 / spring_length
+
+
+def motor_tension(law: ElasticityLaw, *, ea, l0, length, weighted, l_drive) -> tuple:
+    """T_1 (N) at the motor and the stretch ``l + l_drive - l0`` (m) of an elastic rope of
+    path length ``length`` and capstan-weighted length ``weighted = sum_j c_j l_j`` (m)."""
     stretch = length + l_drive - l0
     t1 = ea * ca.fmax(stretch, 0.0) / weighted
     if law is ElasticityLaw.HOOKE:  # unstretched division lengths l_j l0 / l
         t1 = t1 * (length / l0)
-    tensions = [coeff[j] * t1 for j in range(n)]
-    energy = elastic_energy(law, ea=ea, l0=l0, length=length, l_drive=l_drive, stretch=stretch)
-    return tensions, length, energy
+    return t1, stretch
+
+
+def prescribed_motor_tension(t_motor, length) -> tuple:
+    """T_1 = max(t_motor, 0) (N) of a rigid rope (it only pulls) and its potential
+    ``T_1 l`` (J)."""
+    t1 = ca.fmax(t_motor, 0.0)
+    return t1, t1 * length
 
 
 def connecting_springs(pairs, angles, rates, kc, damping):

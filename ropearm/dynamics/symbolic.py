@@ -41,7 +41,7 @@ from .derived import DerivedParameters
 from .exports import ARG_NAMES, exported_functions, saddle_point_accelerations
 from .layout import input_layout, output_layout, parameter_layout, state_layout
 from .rope_network import RopeForces, rope_forces
-from .ropes import connecting_springs
+from .ropes import connecting_springs, connecting_stiffness
 from .topology import Topology
 
 SX = ca.SX
@@ -91,16 +91,28 @@ class BodyWrenches:
             self.f[i] += f[i]
 
 
+def world_wrench_in_body(rot, force, torque, point=None) -> tuple:
+    """A wrench given in the world frame (``force`` N, ``torque`` N*m, acting at ``point``
+    of the body, m, body frame; None: the body origin) as the body-frame moment about the
+    body origin and force; ``rot`` is the body's orientation (body to world)."""
+    f = ca.mtimes(rot.T, force)
+    n = ca.mtimes(rot.T, torque)
+    return (n if point is None else n + ca.cross(point, f)), f
+
+
 def external_wrenches(chain: Chain, cs: ChainState, inputs: dict) -> BodyWrenches:
     """The input wrenches (world frame: platform wrench at the platform origin, tip wrench at
     the tip frame origin) as node wrenches of the platform and the last link."""
     w = BodyWrenches.zeros(chain.n_nodes)
     last = chain.last
-    w.n[0] += ca.mtimes(cs.rw[0].T, inputs["platform_torque"])
-    w.f[0] += ca.mtimes(cs.rw[0].T, inputs["platform_force"])
-    f_tip = ca.mtimes(cs.rw[last].T, inputs["tip_force"])
-    w.n[last] += ca.mtimes(cs.rw[last].T, inputs["tip_torque"]) + ca.cross(chain.tip_origin, f_tip)
-    w.f[last] += f_tip
+    n0, f0 = world_wrench_in_body(cs.rw[0], inputs["platform_force"], inputs["platform_torque"])
+    n1, f1 = world_wrench_in_body(
+        cs.rw[last], inputs["tip_force"], inputs["tip_torque"], chain.tip_origin
+    )
+    w.n[0] += n0
+    w.f[0] += f0
+    w.n[last] += n1
+    w.f[last] += f1
     return w
 
 
@@ -255,11 +267,12 @@ class SymbolicModel:
             return [SX(0.0)] * top.n_joints, SX(0.0)
         kc = [
             self.derive(
-                2.0
-                * par["groups.area"][g]
-                * par["groups.youngs_modulus"][g]
-                * par["groups.joint_radius"][g] ** 2
-                / par["groups.spring_length"][g]
+                connecting_stiffness(
+                    par["groups.area"][g],
+                    par["groups.youngs_modulus"][g],
+                    par["groups.joint_radius"][g],
+                    par["groups.spring_length"][g],
+                )
             )
             for g in range(top.n_groups)
         ]

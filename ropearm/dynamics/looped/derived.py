@@ -16,6 +16,7 @@ import numpy as np
 from .. import spatial as sp
 from ..chain import composite_with_tip
 from ..layout import parameter_layout
+from ..ropes import connecting_stiffness
 from ..topology import Topology
 from .chain_kernels import INERTIA, inertia_numbers
 from .indexing import RopeIndex, by_law, sparse_dm
@@ -90,12 +91,11 @@ def derived_function(top: Topology, index: RopeIndex) -> ca.Function:
         mass[:, n - 1], com[:, n - 1], icom[:, n - 1], par["tip.mass"], par["tip.com"],
         par["tip.inertia"], tip_origin,
     )  # fmt: skip
-    kc = (
-        2.0
-        * par["groups.area"]
-        * par["groups.youngs_modulus"]
-        * par["groups.joint_radius"] ** 2
-        / par["groups.spring_length"]
+    kc = connecting_stiffness(
+        par["groups.area"],
+        par["groups.youngs_modulus"],
+        par["groups.joint_radius"],
+        par["groups.spring_length"],
     )
     points = rope_points(par)
     inner_l, inner_u = _inner_divisions(index, points)

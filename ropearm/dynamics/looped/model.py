@@ -15,6 +15,7 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
+from .. import diagnostics as diag
 from .. import spatial as sp
 from ..exports import ARG_NAMES, exported_functions, saddle_point_accelerations
 from ..layout import input_layout, output_layout, parameter_layout, state_layout
@@ -47,14 +48,15 @@ def _external_kernel() -> ca.Function:
     """The input wrenches (world) as body wrenches of the platform and the last link."""
     rw0, rwl, tip = SX.sym("rw0", 9), SX.sym("rw_last", 9), SX.sym("tip_origin", 3)
     fp, tp, ft, tt = (SX.sym(n, 3) for n in ("fp", "tp", "ft", "tt"))
-    r0, rl = ck.mat3(rw0), ck.mat3(rwl)
-    f_tip = ca.mtimes(rl.T, ft)
+    from ..symbolic import world_wrench_in_body
+
+    platform = world_wrench_in_body(ck.mat3(rw0), fp, tp)
+    last = world_wrench_in_body(ck.mat3(rwl), ft, tt, tip)
     return ca.Function(
         "ropearm_k_external",
         [rw0, rwl, tip, fp, tp, ft, tt],
-        [ca.vertcat(ca.mtimes(r0.T, tp), ca.mtimes(r0.T, fp)),
-         ca.vertcat(ca.mtimes(rl.T, tt) + ca.cross(tip, f_tip), f_tip)],
-    )  # fmt: skip
+        [ca.vertcat(*platform), ca.vertcat(*last)],
+    )
 
 
 def _aba_root_kernel() -> ca.Function:
@@ -88,13 +90,12 @@ def _body_diagnostics_kernel() -> ca.Function:
     rw, pw = SX.sym("rw", 9), SX.sym("pw", 3)
     body, rot = ck.inertia_of(inertia), ck.mat3(rw)
     hn, hf = body.times(w, v)
-    lin = ca.mtimes(rot, hf)
+    lin, ang = diag.body_world_momentum(rot, pw, hn, hf)
     return ca.Function(
         "ropearm_k_body_diagnostics",
         [inertia, w, v, rw, pw],
-        [ca.vertcat(0.5 * (ca.dot(w, hn) + ca.dot(v, hf)), lin,
-                    ca.mtimes(rot, hn) + ca.cross(pw, lin), body.mass,
-                    body.mass * pw + ca.mtimes(rot, body.first_moment))],
+        [ca.vertcat(diag.body_kinetic_energy(w, v, hn, hf), lin, ang, body.mass,
+                    diag.body_world_first_moment(rot, pw, body))],
     )  # fmt: skip
 
 

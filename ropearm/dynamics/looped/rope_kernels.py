@@ -11,7 +11,13 @@ from __future__ import annotations
 import casadi as ca
 
 from ...model.description import ElasticityLaw
-from ..ropes import elastic_energy, regularised_angle, unstretched_length
+from ..ropes import (
+    elastic_energy,
+    motor_tension,
+    prescribed_motor_tension,
+    regularised_angle,
+    unstretched_length,
+)
 from .packing import Pack, mat3
 
 SX = ca.SX
@@ -121,20 +127,19 @@ def elastic_rope_kernel(law: ElasticityLaw) -> ca.Function:
     and reel-in ``drive`` (m), as :func:`ropearm.dynamics.ropes.rope_tensions`."""
     column, s = ROPE_IN.sym("rope")
     ea = s["youngs_modulus"] * s["area"]
-    length, l0 = s["length"], s["l0"]
-    stretch = length + s["drive"] - l0
-    t1 = ea * ca.fmax(stretch, 0.0) / s["weighted"]
-    if law is ElasticityLaw.HOOKE:
-        t1 = t1 * (length / l0)
-    energy = elastic_energy(law, ea=ea, l0=l0, length=length, l_drive=s["drive"], stretch=stretch)
+    length, l0, drive = s["length"], s["l0"], s["drive"]
+    t1, stretch = motor_tension(
+        law, ea=ea, l0=l0, length=length, weighted=s["weighted"], l_drive=drive
+    )
+    energy = elastic_energy(law, ea=ea, l0=l0, length=length, l_drive=drive, stretch=stretch)
     return ca.Function(f"ropearm_k_rope_{law.value}", [column], [ca.vertcat(t1, energy)])
 
 
 def tension_rope_kernel() -> ca.Function:
     """T_1 = max(motor tension, 0) (N) and the potential ``T_1 l`` (J) of a rigid rope."""
     t_motor, length = SX.sym("t_motor"), SX.sym("length")
-    t1 = ca.fmax(t_motor, 0.0)
-    return ca.Function("ropearm_k_rope_tension", [t_motor, length], [ca.vertcat(t1, t1 * length)])
+    t1, energy = prescribed_motor_tension(t_motor, length)
+    return ca.Function("ropearm_k_rope_tension", [t_motor, length], [ca.vertcat(t1, energy)])
 
 
 def unstretched_kernel(law: ElasticityLaw) -> ca.Function:
