@@ -1,19 +1,27 @@
 """Scale benchmark (issue 15): how build time, generated code and step cost grow with the arm.
 
 Run: ``python benchmarks/bench_scale.py [--sizes 2x3,5x6,10x6,10x12,20x6] [--variant elastic]
-[--codegen auto|unrolled|looped] [--json PATH]``. For every ``G x n`` arm
-(``ropearm.model.presets.rope_arm(n_groups=G, links_per_group=n)``): the code generation
-mode, the cold build in a fresh cache (graph, C generation, compile; wall seconds), the size
-of the generated C and of the library, the RHS in a C loop (``repeat_ode``, median of 5) and
-the RK4 step from runs with little output (the difference of a run and one twice as long,
-medians of 3, so the per-call setup cancels), and the step per (DOF + rope divisions), the
-figure issue 15 wants constant. Prints the machine.
+[--codegen auto|unrolled|looped] [--rounds 5] [--reference 5x6] [--json PATH]``.
+
+For every ``G x n`` arm (``ropearm.model.presets.rope_arm(n_groups=G, links_per_group=n)``):
+the code generation mode, the cold build in a fresh cache (graph, C generation, compile;
+wall seconds), the size of the generated C and of the library, the RHS in a C loop
+(``repeat_ode``), the RK4 step from runs with little output (the difference of a run and one
+twice as long, so the per-call setup cancels) and the step per (DOF + rope divisions), the
+figure issue 15 wants constant, with its ratio to the reference arm's.
+
+The arms are built first, then measured round-robin (``--rounds``; medians over the rounds),
+and the ratio is taken within each round, so a machine whose speed drifts moves every arm
+of a round alike. Within a round every time is the least of its repeats: on a shared
+machine noise only adds time, and a difference of two noisy medians can even order the arms
+wrongly. Prints the machine.
 """
 
 from __future__ import annotations
 
 import argparse
 import os
+import statistics
 import sys
 import tempfile
 import time
@@ -22,7 +30,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from machine import json_argument, median_time, print_machine, write_json
+from machine import json_argument, min_time, print_machine, write_json
 
 DEFAULT_SIZES = "2x3,5x6,10x6,10x12,20x6"
 
@@ -35,12 +43,11 @@ def _sizes(text: str) -> list[tuple[int, int]]:
     return out
 
 
-def bench_size(groups: int, links: int, variant: str, codegen: str) -> dict:
-    """The figures of one arm, built cold in a cache of its own (``codegen``: ``auto`` lets
-    the model choose by size)."""
+def build_size(groups: int, links: int, variant: str, codegen: str) -> dict:
+    """One arm built cold in a cache of its own (``codegen``: ``auto`` lets the model
+    choose by size): the model and the figures of its build."""
     import ropearm
     from ropearm.model.presets import rope_arm
-    from ropearm.sim.state import example1_state
 
     os.environ["ROPEARM_CACHE_DIR"] = tempfile.mkdtemp(prefix="ropearm-scale-")
     desc = rope_arm(n_groups=groups, links_per_group=links, name=f"arm{groups}x{links}")
@@ -50,34 +57,65 @@ def bench_size(groups: int, links: int, variant: str, codegen: str) -> dict:
     top = model.topology
     divisions = sum(len(bodies) - 1 for bodies in top.rope_bodies)
     directory = model.built.directory
-    c_bytes = sum(p.stat().st_size for p in directory.glob("ropearm_*.c"))
-    x = example1_state(model)
-    u = np.zeros(model.nu)
-    lib = model.library
-    n = max(200, int(2e5 / (top.nv + divisions)))
-    rhs_s = median_time(lambda: lib.repeat_ode(x, u, model.p, model.d, n), 5) / n
-    steps = max(200, int(2e5 / (top.nv + divisions)))
-    dt = 1e-5  # far below every bound: the cost of a step, not its stability
-
-    def run(n_steps: int):
-        return lambda: ropearm.simulate(model, x, t_end=n_steps * dt, dt=dt, decimation=n_steps)
-
-    # the difference of a run and one twice as long: the per-call setup cancels
-    step_s = (median_time(run(2 * steps), 3) - median_time(run(steps), 3)) / steps
     return {
+        "model": model,
         "arm": f"{groups}x{links}",
         "codegen": top.codegen,
         "links": top.n_links,
         "dof": top.nv,
         "rope_divisions": divisions,
         "cold_build_s": build_s,
-        "generated_c_bytes": c_bytes,
+        "generated_c_bytes": sum(p.stat().st_size for p in directory.glob("ropearm_*.c")),
         "library_bytes": model.built.path.stat().st_size,
         "ode_instructions": model.built.meta["instructions"]["ode"],
-        "rhs_us": rhs_s * 1e6,
-        "rk4_step_us": step_s * 1e6,
-        "rk4_step_ns_per_dof_plus_division": step_s * 1e9 / (top.nv + divisions),
     }
+
+
+def measure_round(arm: dict) -> tuple[float, float]:
+    """RHS (s, the least of 5 C loops) and RK4 step (s: the difference of a run and one
+    twice as long, the least of 3 each, so the per-call setup cancels) of one built arm."""
+    import ropearm
+    from ropearm.sim.state import example1_state
+
+    model = arm["model"]
+    elements = arm["dof"] + arm["rope_divisions"]
+    x = example1_state(model)
+    u = np.zeros(model.nu)
+    lib = model.library
+    n = max(200, int(2e5 / elements))
+    rhs_s = min_time(lambda: lib.repeat_ode(x, u, model.p, model.d, n), 5) / n
+    steps = max(200, int(2e5 / elements))
+    dt = 1e-5  # far below every bound: the cost of a step, not its stability
+
+    def run(n_steps: int):
+        return lambda: ropearm.simulate(model, x, t_end=n_steps * dt, dt=dt, decimation=n_steps)
+
+    step_s = (min_time(run(2 * steps), 3) - min_time(run(steps), 3)) / steps
+    return rhs_s, step_s
+
+
+def measure(arms: list[dict], rounds: int, ref: int) -> None:
+    """RHS and RK4 step of every arm, measured round-robin ``rounds`` times (medians), and
+    the step per (DOF + divisions) over that of arm ``ref``, a median of the ratios within
+    one round: the machine's drift between rounds cancels in the ratio."""
+    per_round = [[measure_round(arm) for arm in arms] for _ in range(rounds)]
+    ref_elements = arms[ref]["dof"] + arms[ref]["rope_divisions"]
+    for i, arm in enumerate(arms):
+        rhs = [r[i][0] for r in per_round]
+        step = [r[i][1] for r in per_round]
+        per_element = [s / (arm["dof"] + arm["rope_divisions"]) for s in step]
+        ratio = [
+            pe / (r[ref][1] / ref_elements) for pe, r in zip(per_element, per_round, strict=True)
+        ]
+        arm.update(
+            {
+                "rhs_us": statistics.median(rhs) * 1e6,
+                "rk4_step_us": statistics.median(step) * 1e6,
+                "rk4_step_ns_per_dof_plus_division": statistics.median(per_element) * 1e9,
+                "per_element_over_reference": statistics.median(ratio),
+                "per_element_over_reference_range": [min(ratio), max(ratio)],
+            }
+        )
 
 
 def main() -> None:
@@ -90,28 +128,37 @@ def main() -> None:
         choices=["auto", "unrolled", "looped"],
         help="generated code (default auto: chosen by size)",
     )
+    ap.add_argument(
+        "--rounds", type=int, default=5, help="round-robin measurement rounds (default 5)"
+    )
+    ap.add_argument(
+        "--reference", default="5x6", help="the arm the step per element is compared with"
+    )
     json_argument(ap)
     args = ap.parse_args()
     print_machine()
-    rows = []
+    arms = [build_size(g, n, args.variant, args.codegen) for g, n in _sizes(args.sizes)]
+    names = [a["arm"] for a in arms]
+    ref = names.index(args.reference) if args.reference in names else 0
+    measure(arms, args.rounds, ref)
+    reference = names[ref]
     print(
         "| G x n | code | links | DOF | rope divisions | cold build | generated C | ODE graph ops "
-        "| RHS | RK4 step | step per (DOF + divisions) |"
+        f"| RHS | RK4 step | step per (DOF + divisions) | over {reference}'s (range) |"
     )
-    print("|---|---|---|---|---|---|---|---|---|---|---|")
-    for groups, links in _sizes(args.sizes):
-        r = bench_size(groups, links, args.variant, args.codegen)
-        rows.append(r)
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
+    for r in arms:
+        lo, hi = r["per_element_over_reference_range"]
         print(
             f"| {r['arm']} | {r['codegen']} | {r['links']} | {r['dof']} | {r['rope_divisions']} | "
             f"{r['cold_build_s']:.1f} s | {r['generated_c_bytes'] / 1e6:.2f} MB | "
             f"{r['ode_instructions']:,} | {r['rhs_us']:.1f} us | "
-            f"{r['rk4_step_us']:.1f} us | {r['rk4_step_ns_per_dof_plus_division']:.1f} ns |",
+            f"{r['rk4_step_us']:.1f} us | {r['rk4_step_ns_per_dof_plus_division']:.1f} ns | "
+            f"{r['per_element_over_reference']:.2f} ({lo:.2f}-{hi:.2f}) |",
             flush=True,
         )
-    figures = {
-        f"{r['arm']}_{k}": v for r in rows for k, v in r.items() if k not in ("arm", "codegen")
-    }
+    skip = ("arm", "codegen", "model", "per_element_over_reference_range")
+    figures = {f"{r['arm']}_{k}": v for r in arms for k, v in r.items() if k not in skip}
     write_json(args.json, "bench_scale", figures)
 
 

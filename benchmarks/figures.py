@@ -1,6 +1,7 @@
 """Regenerate the README's Performance table from the benchmarks' own figures.
 
-Run: ``python benchmarks/figures.py [--quick] [--only NAME ...] [--out DIR] [--dry-run]``.
+Run: ``python benchmarks/figures.py [--quick] [--only NAME ...] [--out DIR] [--from DIR]
+[--dry-run]``.
 
 Runs every benchmark of :data:`BENCHMARKS` in its own process, one after the other (they time
 things: never two at once), echoes its output, and collects its figures: from the JSON file
@@ -15,7 +16,9 @@ minutes: none at present, the longest, bench_variants, takes about 80 s on the 2
 machine; ``--only`` runs only the named ones; ``bench_service`` is never run here: its row is
 a range over repeated runs, kept with docs/service.md), failed, or did not print the figure,
 keeps its previous text and date, and the caption says which rows were kept. ``--dry-run``
-prints the table instead of writing README.md; ``--out DIR`` keeps the JSON files and logs.
+prints the table instead of writing README.md; ``--out DIR`` keeps the JSON files and logs;
+``--from DIR`` reads the JSON files of such a folder instead of running the benchmarks (the
+rows of a run already made, with its machine and date).
 """
 
 from __future__ import annotations
@@ -213,14 +216,17 @@ ROWS = [
     ),
     Row(
         "RK4 step per (DOF + rope divisions): 5 x 6 paper (unrolled) / 10 x 6, 10 x 12, 20 x 6 "
-        "(looped)",
+        "(looped); the looped ones over the paper's (median of the ratios within a round)",
         "bench_scale",
         lambda f: (
             " / ".join(
                 f"{_g(f[f'{arm}_rk4_step_ns_per_dof_plus_division'], 3)}"
                 for arm in ("5x6", "10x6", "10x12", "20x6")
             )
-            + " ns"
+            + " ns; "
+            + " / ".join(
+                f"{f[f'{arm}_per_element_over_reference']:.2f}" for arm in ("10x6", "10x12", "20x6")
+            )
         ),
         "within 20 % of the paper's",
     ),
@@ -372,6 +378,18 @@ def run_benchmark(name: str, bench: Benchmark, out: Path) -> tuple[dict | None, 
         return None, machine, date
 
 
+def read_benchmark(name: str, folder: Path) -> tuple[dict | None, dict, str]:
+    """(figures, machine, date) of a run kept in ``folder`` (an earlier ``--out``): the
+    JSON file a benchmark wrote, not run again (None if there is none)."""
+    path = folder / f"{name}.json"
+    if not path.is_file():
+        print(f"\n=== {name}: no {path}; its rows are kept")
+        return None, {}, ""
+    doc = json.loads(path.read_text())
+    print(f"\n=== {name}: figures of {doc.get('date', '?')} read from {path}")
+    return dict(doc["figures"], _notes=doc.get("notes", [])), doc.get("machine", {}), doc["date"]
+
+
 # ---------------------------------------------------------------------- the table
 def _cells(line: str) -> list[str]:
     return [c.strip() for c in line.strip().strip("|").split(" | ")]
@@ -445,6 +463,12 @@ def main() -> None:
     ap.add_argument("--only", nargs="+", choices=sorted(BENCHMARKS), help="run only these")
     ap.add_argument("--out", type=Path, help="keep the JSON files and logs in this folder")
     ap.add_argument("--dry-run", action="store_true", help="print the table, leave README.md")
+    ap.add_argument(
+        "--from",
+        dest="from_dir",
+        type=Path,
+        help="read the JSON files of an earlier --out folder instead of running (with --only)",
+    )
     args = ap.parse_args()
 
     _, block, _ = split_readme()
@@ -460,7 +484,10 @@ def main() -> None:
         if args.quick and bench.slow:
             print(f"\n=== {name}: skipped (--quick); its rows are kept")
             continue
-        figures, m, date = run_benchmark(name, bench, out)
+        if args.from_dir is not None:
+            figures, m, date = read_benchmark(name, args.from_dir)
+        else:
+            figures, m, date = run_benchmark(name, bench, out)
         machine = machine or m
         if figures is not None:
             results[name] = (figures, date)

@@ -89,3 +89,14 @@ def median_time(fn, repeats: int) -> float:
         fn()
         times.append(time.perf_counter() - t0)
     return statistics.median(times)
+
+
+def min_time(fn, repeats: int) -> float:
+    """The least wall time (s) of ``repeats`` calls of ``fn``: on a shared machine the
+    noise only ever adds time, so the minimum is the figure of the code, not of the load."""
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return min(times)

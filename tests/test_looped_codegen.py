@@ -16,6 +16,7 @@ import pytest
 from fmpy import simulate_fmu
 
 import ropearm
+from ropearm.codegen.compile import FLAGS
 from ropearm.dynamics.topology import LOOPED_ABOVE, Topology, automatic_codegen
 from ropearm.fmu import build_fmu
 from ropearm.model import preset
@@ -177,6 +178,16 @@ def test_automatic_choice_and_override():
     assert small.digest() != small.with_codegen("looped").digest()
     with pytest.raises(ValueError, match="codegen: must be one of"):
         Topology.of(preset("small"), codegen="fast")
+
+
+def test_each_mode_compiles_with_its_flag_set():
+    """Looped code (kernels in loops) compiles with the vectorizing flag set, unrolled code
+    (straight lines) at -O1; the RHS agreement above is measured on these builds."""
+    for mode, kind in (("looped", "generated-looped"), ("unrolled", "generated")):
+        meta = ropearm.Model(small_description(), codegen=mode).built.meta
+        assert meta["generated_kind"] == kind
+        assert meta["cflags"][kind] == list(FLAGS[kind])
+    assert "-fvect-cost-model=dynamic" in FLAGS["generated-looped"]
 
 
 def test_looped_refuses_a_route_that_skips_a_body():

@@ -22,7 +22,15 @@ import casadi as ca
 
 from ..dynamics.topology import Topology
 from .cache import cache_dir, compiler, library_key
-from .compile import FLAGS, Job, Progress, compile_objects, key_flags, link_shared
+from .compile import (
+    FLAGS,
+    Job,
+    Progress,
+    compile_objects,
+    generated_kind,
+    key_flags,
+    link_shared,
+)
 from .scratch import clean_abandoned, scratch_dir
 
 CSRC = Path(__file__).resolve().parent / "csrc"
@@ -107,9 +115,8 @@ def _compile(out_dir: Path, meta: dict, progress: Progress) -> float:
     generated = meta["generated"]
     for name in LOOP_FILES:
         shutil.copy(CSRC / name, out_dir / name)
-    jobs = [
-        Job(out_dir / f"ropearm_{n}.c", out_dir / f"ropearm_{n}.o", "generated") for n in generated
-    ]
+    kind = generated_kind(meta["codegen"])
+    jobs = [Job(out_dir / f"ropearm_{n}.c", out_dir / f"ropearm_{n}.o", kind) for n in generated]
     loop = Job(
         out_dir / "ropearm_loop.c",
         out_dir / "ropearm_loop.o",
@@ -152,6 +159,7 @@ def build_library(top: Topology, progress: Progress | None = None) -> BuiltLibra
                     "key": key,
                     "topology": top.to_dict(),
                     "cflags": {k: list(v) for k, v in FLAGS.items()},
+                    "generated_kind": generated_kind(top.codegen),
                     "cc": cc,
                     "build_s": time.perf_counter() - t0,
                 }

@@ -1,8 +1,13 @@
 """The one compile path of ropearm's C: the model library and the FMU binaries.
 
-Two kinds of source, one flag set each, the same in both builds:
+Three kinds of source, one flag set each, the same in both builds:
 
-- ``generated``: the CasADi-generated model code, large straight-line functions (``-O1``);
+- ``generated``: the CasADi-generated code of an unrolled graph, large straight-line
+  functions (``-O1``: higher levels cost compile time superlinearly and gain little there);
+- ``generated-looped``: the generated code of a looped graph, small kernels run in loops,
+  with the gathers, copies and element-wise loops between them (``-O2`` with the dynamic
+  vectorizer cost model: those loops vectorize under run-time alias checks, 11 % off the
+  10 x 12 arm's RHS; element-wise only, so the results are the same bits);
 - ``handwritten``: the time loop, the FMU core and wrappers (``-O2``).
 
 Both are position independent with hidden symbols (``-fvisibility=hidden``): what a shared
@@ -27,6 +32,7 @@ _COMMON = ("-fPIC", "-fvisibility=hidden", "-fno-math-errno", "-fno-trapping-mat
 #: compiler flags by kind of source
 FLAGS: dict[str, tuple[str, ...]] = {
     "generated": ("-O1", *_COMMON),
+    "generated-looped": ("-O2", "-fvect-cost-model=dynamic", *_COMMON),
     "handwritten": ("-O2", *_COMMON),
 }
 LINK_FLAGS = ("-shared",)
@@ -60,6 +66,14 @@ class Job:
             "-o",
             str(self.obj),
         ]
+
+
+def generated_kind(codegen: str) -> str:
+    """The kind of source of the generated code of a ``codegen`` mode (``unrolled`` or
+    ``looped``, :attr:`~ropearm.dynamics.topology.Topology.codegen`)."""
+    if codegen not in ("unrolled", "looped"):
+        raise ValueError(f"codegen must be 'unrolled' or 'looped', got {codegen!r}")
+    return "generated-looped" if codegen == "looped" else "generated"
 
 
 def key_flags() -> list[str]:

@@ -24,7 +24,7 @@ from xml.etree import ElementTree as ET
 from .. import __version__
 from ..codegen import contract
 from ..codegen.cache import cache_dir
-from ..codegen.compile import Job, Progress, compile_objects, link_shared
+from ..codegen.compile import Job, Progress, compile_objects, generated_kind, link_shared
 from ..codegen.scratch import clean_abandoned, scratch_dir
 from ..compiled import Model
 from .sources import fmu_source_dir
@@ -486,6 +486,7 @@ def build_fmu(
             bindir / f"{identifier}.so",
             progress,
             prebuilt,
+            generated_kind(model.topology.codegen),
         )
         cached.parent.mkdir(parents=True, exist_ok=True)
         tmp_zip = cached.with_suffix(".tmp")
@@ -517,16 +518,18 @@ def compile_binary(
     target: Path,
     progress: Progress | None = None,
     prebuilt: list[Path] | None = None,
+    generated_as: str = "generated",
 ) -> Path:
     """Compile the FMU's shared library ``target`` from the C files of ``sources``, by kind
-    (the flags of :mod:`ropearm.codegen.compile`, the same as the model library's), and link
-    it with the ``prebuilt`` objects (the library's generated code, linked as they are).
+    (the flags of :mod:`ropearm.codegen.compile`, the same as the model library's: the
+    ``generated`` files as the kind ``generated_as``), and link it with the ``prebuilt``
+    objects (the library's generated code, linked as they are).
     Symbols are hidden: the FMU exports the FMI functions only (no ``RA_LOOP_EXPORT``)."""
     include = (sources, fmi_headers())
     defines = ("FMI3_OVERRIDE_FUNCTION_PREFIX",)
     jobs = [
         Job(sources / f, sources.parent / (Path(f).stem + ".o"), kind, defines, include)
-        for kind, files in (("generated", generated), ("handwritten", handwritten))
+        for kind, files in ((generated_as, generated), ("handwritten", handwritten))
         for f in files
     ]
     objects = compile_objects(jobs, progress, "compile fmu", expected_s=20.0)
