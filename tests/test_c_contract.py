@@ -203,7 +203,7 @@ def test_the_cache_key_covers_the_contract_and_the_compile_path():
 
 
 def test_one_flag_set_per_kind_of_source(small_model, tmp_path):
-    """The library's metadata records the compile path's flags; hidden symbols both kinds."""
+    """The library's metadata records the compile path's flags; hidden symbols every kind."""
     assert small_model.built.meta["cflags"] == {k: list(v) for k, v in FLAGS.items()}
     for kind in FLAGS:
         cmd = Job(tmp_path / "a.c", tmp_path / "a.o", kind, ("X=1",), (tmp_path,)).command("cc")

@@ -3,14 +3,15 @@
 Three kinds of source, one flag set each, the same in both builds:
 
 - ``generated``: the CasADi-generated code of an unrolled graph, large straight-line
-  functions (``-O1``: higher levels cost compile time superlinearly and gain little there);
+  functions (``-O1``: their compile time is most of a cold build, and higher levels gave
+  5-7 % at run time for more of it);
 - ``generated-looped``: the generated code of a looped graph, small kernels run in loops,
   with the gathers, copies and element-wise loops between them (``-O2`` with the dynamic
   vectorizer cost model: those loops vectorize under run-time alias checks, 11 % off the
   10 x 12 arm's RHS; element-wise only, so the results are the same bits);
 - ``handwritten``: the time loop, the FMU core and wrappers (``-O2``).
 
-Both are position independent with hidden symbols (``-fvisibility=hidden``): what a shared
+All are position independent with hidden symbols (``-fvisibility=hidden``): what a shared
 object exports is declared in the sources (``RA_LOOP_API`` in ``csrc/ropearm_loop.h`` when
 the library build defines ``RA_LOOP_EXPORT``; the FMI headers' ``FMI2_Export`` /
 ``FMI3_Export``). Sources compile in parallel; the shared object links against libm only.
