@@ -64,6 +64,7 @@ def build_size(groups: int, links: int, variant: str, codegen: str) -> dict:
         "links": top.n_links,
         "dof": top.nv,
         "rope_divisions": divisions,
+        "elements": top.nv + divisions,
         "cold_build_s": build_s,
         "generated_c_bytes": sum(p.stat().st_size for p in directory.glob("ropearm_*.c")),
         "library_bytes": model.built.path.stat().st_size,
@@ -77,20 +78,18 @@ def measure_round(arm: dict) -> tuple[float, float]:
     import ropearm
     from ropearm.sim.state import example1_state
 
-    model = arm["model"]
-    elements = arm["dof"] + arm["rope_divisions"]
+    model, elements = arm["model"], arm["elements"]
     x = example1_state(model)
     u = np.zeros(model.nu)
     lib = model.library
-    n = max(200, int(2e5 / elements))
+    n = max(200, int(2e5 / elements))  # RHS calls per loop, and RK4 steps per run
     rhs_s = min_time(lambda: lib.repeat_ode(x, u, model.p, model.d, n), 5) / n
-    steps = max(200, int(2e5 / elements))
     dt = 1e-5  # far below every bound: the cost of a step, not its stability
 
     def run(n_steps: int):
         return lambda: ropearm.simulate(model, x, t_end=n_steps * dt, dt=dt, decimation=n_steps)
 
-    step_s = (min_time(run(2 * steps), 3) - min_time(run(steps), 3)) / steps
+    step_s = (min_time(run(2 * n), 3) - min_time(run(n), 3)) / n
     return rhs_s, step_s
 
 
@@ -99,13 +98,13 @@ def measure(arms: list[dict], rounds: int, ref: int) -> None:
     the step per (DOF + divisions) over that of arm ``ref``, a median of the ratios within
     one round: the machine's drift between rounds cancels in the ratio."""
     per_round = [[measure_round(arm) for arm in arms] for _ in range(rounds)]
-    ref_elements = arms[ref]["dof"] + arms[ref]["rope_divisions"]
     for i, arm in enumerate(arms):
         rhs = [r[i][0] for r in per_round]
         step = [r[i][1] for r in per_round]
-        per_element = [s / (arm["dof"] + arm["rope_divisions"]) for s in step]
+        per_element = [s / arm["elements"] for s in step]
         ratio = [
-            pe / (r[ref][1] / ref_elements) for pe, r in zip(per_element, per_round, strict=True)
+            pe / (r[ref][1] / arms[ref]["elements"])
+            for pe, r in zip(per_element, per_round, strict=True)
         ]
         arm.update(
             {

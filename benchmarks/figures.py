@@ -368,14 +368,20 @@ def run_benchmark(name: str, bench: Benchmark, out: Path) -> tuple[dict | None, 
     if m:
         machine = dict(kv.split("=", 1) for kv in m.group(1).split(", ") if "=" in kv)
     if bench.writes_json:
-        doc = json.loads(json_path.read_text())
-        figures = dict(doc["figures"], _notes=doc.get("notes", []))
-        return figures, doc.get("machine", machine), doc.get("date", date)
+        return json_figures(json_path, machine, date)
     try:
         return bench.parse(proc.stdout), machine, date
     except KeyError as exc:
         print(f"{name}: could not read its figures ({exc}); its rows are kept")
         return None, machine, date
+
+
+def json_figures(path: Path, machine: dict, date: str) -> tuple[dict, dict, str]:
+    """(figures, machine, date) of the JSON file a benchmark wrote (``machine`` and ``date``:
+    the values to use where the file has none)."""
+    doc = json.loads(path.read_text())
+    figures = dict(doc["figures"], _notes=doc.get("notes", []))
+    return figures, doc.get("machine", machine), doc.get("date", date)
 
 
 def read_benchmark(name: str, folder: Path) -> tuple[dict | None, dict, str]:
@@ -385,9 +391,8 @@ def read_benchmark(name: str, folder: Path) -> tuple[dict | None, dict, str]:
     if not path.is_file():
         print(f"\n=== {name}: no {path}; its rows are kept")
         return None, {}, ""
-    doc = json.loads(path.read_text())
-    print(f"\n=== {name}: figures of {doc.get('date', '?')} read from {path}")
-    return dict(doc["figures"], _notes=doc.get("notes", [])), doc.get("machine", {}), doc["date"]
+    print(f"\n=== {name}: figures read from {path}")
+    return json_figures(path, {}, "")
 
 
 # ---------------------------------------------------------------------- the table
@@ -467,7 +472,7 @@ def main() -> None:
         "--from",
         dest="from_dir",
         type=Path,
-        help="read the JSON files of an earlier --out folder instead of running (with --only)",
+        help="read the JSON files of an earlier --out folder instead of running",
     )
     args = ap.parse_args()
 

@@ -81,22 +81,22 @@ def write_json(path: Path | None, benchmark: str, figures: dict, notes: list[str
     print(f"figures written to {path}")
 
 
-def median_time(fn, repeats: int) -> float:
-    """The median wall time (s) of ``repeats`` calls of ``fn``."""
+def _times(fn, repeats: int) -> list[float]:
+    """The wall times (s) of ``repeats`` calls of ``fn``."""
     times = []
     for _ in range(repeats):
         t0 = time.perf_counter()
         fn()
         times.append(time.perf_counter() - t0)
-    return statistics.median(times)
+    return times
+
+
+def median_time(fn, repeats: int) -> float:
+    """The median wall time (s) of ``repeats`` calls of ``fn``."""
+    return statistics.median(_times(fn, repeats))
 
 
 def min_time(fn, repeats: int) -> float:
     """The least wall time (s) of ``repeats`` calls of ``fn``: on a shared machine the
     noise only ever adds time, so the minimum is the figure of the code, not of the load."""
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return min(times)
+    return min(_times(fn, repeats))

@@ -99,6 +99,7 @@ def generate_sources(top: Topology, out_dir: Path) -> dict:
         "instructions": {n: int(f.n_instructions()) for n, f in funcs.items()},
         "generated": list(funcs),
         "codegen": top.codegen,
+        "generated_kind": generated_kind(top.codegen),
         "sizes": {
             "nx": top.nx,
             "nu": sm.u_layout.size,
@@ -115,7 +116,7 @@ def _compile(out_dir: Path, meta: dict, progress: Progress) -> float:
     generated = meta["generated"]
     for name in LOOP_FILES:
         shutil.copy(CSRC / name, out_dir / name)
-    kind = generated_kind(meta["codegen"])
+    kind = meta["generated_kind"]
     jobs = [Job(out_dir / f"ropearm_{n}.c", out_dir / f"ropearm_{n}.o", kind) for n in generated]
     loop = Job(
         out_dir / "ropearm_loop.c",
@@ -159,7 +160,6 @@ def build_library(top: Topology, progress: Progress | None = None) -> BuiltLibra
                     "key": key,
                     "topology": top.to_dict(),
                     "cflags": {k: list(v) for k, v in FLAGS.items()},
-                    "generated_kind": generated_kind(top.codegen),
                     "cc": cc,
                     "build_s": time.perf_counter() - t0,
                 }
