@@ -10,18 +10,18 @@ wall seconds), the size of the generated C and of the library, the RHS in a C lo
 twice as long, so the per-call setup cancels) and the step per (DOF + rope divisions), the
 figure issue 15 wants constant, with its ratio to the reference arm's.
 
-The arms are built first, then measured round-robin (``--rounds``; medians over the rounds),
-and the ratio is taken within each round, so a machine whose speed drifts moves every arm
-of a round alike. Within a round every time is the least of its repeats: on a shared
-machine noise only adds time, and a difference of two noisy medians can even order the arms
-wrongly. Prints the machine.
+The arms are built first, then measured round-robin (``--rounds``), and every figure is
+from the least times over all rounds: on a shared machine noise only adds time, and a
+difference of two noisy medians can even order the arms wrongly. The step ratio is also
+taken within each round and its range printed, the spread of the machine. The RHS per
+element over the reference arm's is printed too: it has no per-call setup to cancel.
+Prints the machine.
 """
 
 from __future__ import annotations
 
 import argparse
 import os
-import statistics
 import sys
 import tempfile
 import time
@@ -72,46 +72,63 @@ def build_size(groups: int, links: int, variant: str, codegen: str) -> dict:
     }
 
 
-def measure_round(arm: dict) -> tuple[float, float]:
-    """RHS (s, the least of 5 C loops) and RK4 step (s: the difference of a run and one
-    twice as long, the least of 3 each, so the per-call setup cancels) of one built arm."""
+def measure_round(arm: dict) -> tuple[float, float, float]:
+    """One round of one built arm: the RHS (s, the least of 5 C loops), and the least of 3
+    runs of ``n`` and of ``2 n`` RK4 steps with little output (s; their difference over
+    ``n`` is a step without the per-call setup)."""
     import ropearm
     from ropearm.sim.state import example1_state
 
-    model, elements = arm["model"], arm["elements"]
+    model = arm["model"]
     x = example1_state(model)
     u = np.zeros(model.nu)
     lib = model.library
-    n = max(200, int(2e5 / elements))  # RHS calls per loop, and RK4 steps per run
+    n = arm["steps"]
     rhs_s = min_time(lambda: lib.repeat_ode(x, u, model.p, model.d, n), 5) / n
     dt = 1e-5  # far below every bound: the cost of a step, not its stability
 
     def run(n_steps: int):
         return lambda: ropearm.simulate(model, x, t_end=n_steps * dt, dt=dt, decimation=n_steps)
 
-    step_s = (min_time(run(2 * n), 3) - min_time(run(n), 3)) / n
-    return rhs_s, step_s
+    return rhs_s, min_time(run(n), 3), min_time(run(2 * n), 3)
+
+
+def _step(times: tuple[float, float, float], n: int) -> float:
+    """The RK4 step (s) from one ``measure_round`` result of an arm with ``n`` steps."""
+    return (times[2] - times[1]) / n
 
 
 def measure(arms: list[dict], rounds: int, ref: int) -> None:
-    """RHS and RK4 step of every arm, measured round-robin ``rounds`` times (medians), and
-    the step per (DOF + divisions) over that of arm ``ref``, a median of the ratios within
-    one round: the machine's drift between rounds cancels in the ratio."""
+    """RHS and RK4 step of every arm, measured round-robin ``rounds`` times.
+
+    The figures are from the least times over all rounds (noise only adds time): the RHS,
+    the step, and the step and RHS per (DOF + divisions) over those of arm ``ref``. The
+    range of the step ratio taken within each round shows the spread.
+    """
+    for arm in arms:
+        arm["steps"] = max(200, int(2e5 / arm["elements"]))  # RHS calls per loop, steps per run
     per_round = [[measure_round(arm) for arm in arms] for _ in range(rounds)]
+    least = [tuple(min(r[i][k] for r in per_round) for k in range(3)) for i in range(len(arms))]
+
+    def per_element(i: int) -> tuple[float, float]:
+        arm = arms[i]
+        return least[i][0] / arm["elements"], _step(least[i], arm["steps"]) / arm["elements"]
+
+    ref_rhs, ref_step = per_element(ref)
     for i, arm in enumerate(arms):
-        rhs = [r[i][0] for r in per_round]
-        step = [r[i][1] for r in per_round]
-        per_element = [s / arm["elements"] for s in step]
+        rhs, step = per_element(i)
         ratio = [
-            pe / (r[ref][1] / arms[ref]["elements"])
-            for pe, r in zip(per_element, per_round, strict=True)
+            (_step(r[i], arm["steps"]) / arm["elements"])
+            / (_step(r[ref], arms[ref]["steps"]) / arms[ref]["elements"])
+            for r in per_round
         ]
         arm.update(
             {
-                "rhs_us": statistics.median(rhs) * 1e6,
-                "rk4_step_us": statistics.median(step) * 1e6,
-                "rk4_step_ns_per_dof_plus_division": statistics.median(per_element) * 1e9,
-                "per_element_over_reference": statistics.median(ratio),
+                "rhs_us": least[i][0] * 1e6,
+                "rk4_step_us": _step(least[i], arm["steps"]) * 1e6,
+                "rk4_step_ns_per_dof_plus_division": step * 1e9,
+                "per_element_over_reference": step / ref_step,
+                "rhs_per_element_over_reference": rhs / ref_rhs,
                 "per_element_over_reference_range": [min(ratio), max(ratio)],
             }
         )
@@ -143,9 +160,10 @@ def main() -> None:
     reference = names[ref]
     print(
         "| G x n | code | links | DOF | rope divisions | cold build | generated C | ODE graph ops "
-        f"| RHS | RK4 step | step per (DOF + divisions) | over {reference}'s (range) |"
+        f"| RHS | RK4 step | step per (DOF + divisions) | over {reference}'s (range in a round) "
+        f"| RHS per element over {reference}'s |"
     )
-    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for r in arms:
         lo, hi = r["per_element_over_reference_range"]
         print(
@@ -153,10 +171,11 @@ def main() -> None:
             f"{r['cold_build_s']:.1f} s | {r['generated_c_bytes'] / 1e6:.2f} MB | "
             f"{r['ode_instructions']:,} | {r['rhs_us']:.1f} us | "
             f"{r['rk4_step_us']:.1f} us | {r['rk4_step_ns_per_dof_plus_division']:.1f} ns | "
-            f"{r['per_element_over_reference']:.2f} ({lo:.2f}-{hi:.2f}) |",
+            f"{r['per_element_over_reference']:.2f} ({lo:.2f}-{hi:.2f}) | "
+            f"{r['rhs_per_element_over_reference']:.2f} |",
             flush=True,
         )
-    skip = ("arm", "codegen", "model", "per_element_over_reference_range")
+    skip = ("arm", "codegen", "model", "steps", "per_element_over_reference_range")
     figures = {f"{r['arm']}_{k}": v for r in arms for k, v in r.items() if k not in skip}
     write_json(args.json, "bench_scale", figures)
 

@@ -216,7 +216,7 @@ ROWS = [
     ),
     Row(
         "RK4 step per (DOF + rope divisions): 5 x 6 paper (unrolled) / 10 x 6, 10 x 12, 20 x 6 "
-        "(looped); the looped ones over the paper's (median of the ratios within a round)",
+        "(looped); the looped ones over the paper's (least times over the rounds)",
         "bench_scale",
         lambda f: (
             " / ".join(

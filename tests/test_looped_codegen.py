@@ -182,7 +182,8 @@ def test_automatic_choice_and_override():
 
 def test_each_mode_compiles_with_its_flag_set():
     """Looped code (kernels in loops) compiles with the vectorizing flag set, unrolled code
-    (straight lines) at -O1; the RHS agreement above is measured on these builds."""
+    (straight lines) at -O1 with CasADi's helpers inlined; the RHS agreement above is
+    measured on these builds."""
     for mode, kind in (("looped", "generated-looped"), ("unrolled", "generated")):
         meta = ropearm.Model(small_description(), codegen=mode).built.meta
         assert meta["generated_kind"] == kind

@@ -4,7 +4,10 @@ Three kinds of source, one flag set each, the same in both builds:
 
 - ``generated``: the CasADi-generated code of an unrolled graph, large straight-line
   functions (``-O1``: their compile time is most of a cold build, and higher levels gave
-  5-7 % at run time for more of it);
+  5-7 % at run time for more of it; with ``-finline-small-functions``, because at ``-O1``
+  gcc leaves CasADi's helpers such as ``casadi_sq`` out of line, and every call makes the
+  caller save its live floating-point registers: inlined, the paper preset's RHS is 17-19 %
+  faster for the same compile time and the same bits);
 - ``generated-looped``: the generated code of a looped graph, small kernels run in loops,
   with the gathers, copies and element-wise loops between them (``-O2`` with the dynamic
   vectorizer cost model: those loops vectorize under run-time alias checks, 11 % off the
@@ -32,7 +35,7 @@ from .cache import compiler
 _COMMON = ("-fPIC", "-fvisibility=hidden", "-fno-math-errno", "-fno-trapping-math")
 #: compiler flags by kind of source
 FLAGS: dict[str, tuple[str, ...]] = {
-    "generated": ("-O1", *_COMMON),
+    "generated": ("-O1", "-finline-small-functions", *_COMMON),
     "generated-looped": ("-O2", "-fvect-cost-model=dynamic", *_COMMON),
     "handwritten": ("-O2", *_COMMON),
 }
