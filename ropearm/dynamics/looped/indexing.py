@@ -96,18 +96,16 @@ class RopeIndex:
         )
 
     def wrench_gather(self, n_bodies: int) -> tuple[sps.csc_matrix, sps.csc_matrix]:
-        """The (chunks x bodies) 0/1 matrices ``A`` with ``W = P A``: the summed pulls ``P``
-        (6 x chunks: moment, force) of every chunk of cross divisions on its joint's start
-        body, and on its end body, summed into the body wrenches ``W`` (6 x bodies). A
-        product with a dense left factor runs over the chunks of each body, six contiguous
-        entries at a time."""
+        """The 0/1 matrices ``A`` with ``W = P A`` that sum the pulls ``P`` (6 x chunks:
+        moment, force) of every chunk of cross divisions: on its joint's start body into the
+        body wrenches (chunks x bodies), and on its joint's end body into one sum per joint
+        (chunks x joints). A product with a dense left factor runs over the chunks of each
+        column, six contiguous entries at a time."""
         joints = self.chunk_joints()
         n = len(joints)
         return tuple(
-            sps.csc_matrix(
-                (np.ones(n), (np.arange(n), [j + shift for j in joints])), shape=(n, n_bodies)
-            )
-            for shift in (0, 1)
+            sps.csc_matrix((np.ones(n), (np.arange(n), joints)), shape=(n, columns))
+            for columns in (n_bodies, n_bodies - 1)
         )
 
 

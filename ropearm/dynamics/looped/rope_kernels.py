@@ -24,34 +24,38 @@ SX = ca.SX
 
 
 def division_kernel(with_rate: bool, ropes: int = 1) -> ca.Function:
-    """Length (m) and unit vectors (start and end body frame) of ``ropes`` divisions across
-    one joint whose end body has orientation ``rel`` (column major) and origin ``offset``
-    (m) in the start body's frame, from the points ``loc0`` (3 x ropes, start body frame, m)
-    to ``loc1`` (end body frame); with ``with_rate`` also their length rates (m/s) from the
-    two bodies' angular and linear velocities relative to the platform (``twist0``,
-    ``twist1``: w then v, body frames). The joint's pose is read once for all ``ropes``."""
+    """Length (m), unit vector (start body frame) and reach (the end point from the end
+    body's origin, start body frame, m) of ``ropes`` divisions across one joint whose end
+    body has orientation ``rel`` (column major) and origin ``offset`` (m) in the start
+    body's frame, from the points ``loc0`` (3 x ropes, start body frame, m) to ``loc1`` (end
+    body frame); with ``with_rate`` (capstan friction) also their unit vectors in the end
+    body's frame and their length rates (m/s) from the two bodies' angular and linear
+    velocities relative to the platform (``twist0``, ``twist1``: w then v, body frames). The
+    joint's pose is read once for all ``ropes``."""
     rel, offset = SX.sym("rel", 9), SX.sym("offset", 3)
     loc0, loc1 = SX.sym("loc0", 3, ropes), SX.sym("loc1", 3, ropes)
     twist0, twist1 = SX.sym("twist0", 6), SX.sym("twist1", 6)
     rot = mat3(rel)
-    lengths, starts, ends, rates = [], [], [], []
+    lengths, starts, reaches, ends, rates = [], [], [], [], []
     for k in range(ropes):
-        d = offset + ca.mtimes(rot, loc1[:, k]) - loc0[:, k]
+        reach = ca.mtimes(rot, loc1[:, k])
+        d = offset + reach - loc0[:, k]
         length = ca.sqrt(ca.dot(d, d))
         u_start = d * (1.0 / length)
-        u_end = ca.mtimes(rot.T, u_start)
         lengths.append(length)
         starts.append(u_start)
-        ends.append(u_end)
+        reaches.append(reach)
         if with_rate:
+            u_end = ca.mtimes(rot.T, u_start)
+            ends.append(u_end)
             v0 = twist0[3:6] + ca.cross(twist0[0:3], loc0[:, k])
             v1 = twist1[3:6] + ca.cross(twist1[0:3], loc1[:, k])
             rates.append(ca.dot(u_end, v1) - ca.dot(u_start, v0))
     inputs = [rel, offset, loc0, loc1]
-    outputs = [ca.horzcat(*lengths), ca.horzcat(*starts), ca.horzcat(*ends)]
+    outputs = [ca.horzcat(*lengths), ca.horzcat(*starts), ca.horzcat(*reaches)]
     if with_rate:
         inputs += [twist0, twist1]
-        outputs.append(ca.horzcat(*rates))
+        outputs += [ca.horzcat(*ends), ca.horzcat(*rates)]
     return ca.Function(f"ropearm_k_division_{ropes}", inputs, outputs)
 
 
@@ -73,22 +77,35 @@ def inner_division_kernel() -> ca.Function:
 
 def wrench_kernel(ropes: int = 1) -> ca.Function:
     """The summed pull of ``ropes`` divisions across one joint, of tensions ``tension`` (N),
-    on the joint's start and end body: moment (about the body origin) and force, start body
-    then end body (body frames)."""
+    on the joint's start body (moment about its origin, force; its frame) and on its end
+    body (moment about the end body's origin, force; in the start body's frame, as
+    :func:`ropearm.dynamics.rope_network.add_division_forces`), from the unit vectors
+    ``u_start`` and the reaches (:func:`division_kernel`)."""
     tension, u_start = SX.sym("tension", 1, ropes), SX.sym("u_start", 3, ropes)
-    u_end, loc0, loc1 = (
-        SX.sym("u_end", 3, ropes),
-        SX.sym("loc0", 3, ropes),
-        SX.sym("loc1", 3, ropes),
-    )
-    start, end = SX.zeros(6, 1), SX.zeros(6, 1)
+    reach, loc0 = SX.sym("reach", 3, ropes), SX.sym("loc0", 3, ropes)
+    start_n, start_f, end_n, end_f = (SX.zeros(3, 1) for _ in range(4))
     for k in range(ropes):
         f0 = tension[k] * u_start[:, k]
-        f1 = -tension[k] * u_end[:, k]
-        start += ca.vertcat(ca.cross(loc0[:, k], f0), f0)
-        end += ca.vertcat(ca.cross(loc1[:, k], f1), f1)
+        start_f += f0
+        start_n += ca.cross(loc0[:, k], f0)
+        end_f = end_f - f0
+        end_n = end_n - ca.cross(reach[:, k], f0)
     return ca.Function(
-        f"ropearm_k_wrench_{ropes}", [tension, u_start, u_end, loc0, loc1], [start, end]
+        f"ropearm_k_wrench_{ropes}",
+        [tension, u_start, reach, loc0],
+        [ca.vertcat(start_n, start_f), ca.vertcat(end_n, end_f)],
+    )
+
+
+def turn_kernel() -> ca.Function:
+    """A wrench (moment, force) from the start body's frame of a joint into its end body's,
+    whose orientation in the start body's frame is ``rel`` (column major)."""
+    rel, wrench = SX.sym("rel", 9), SX.sym("wrench", 6)
+    rot_t = mat3(rel).T
+    return ca.Function(
+        "ropearm_k_turn",
+        [rel, wrench],
+        [ca.vertcat(ca.mtimes(rot_t, wrench[0:3]), ca.mtimes(rot_t, wrench[3:6]))],
     )
 
 

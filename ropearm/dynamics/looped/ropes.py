@@ -22,6 +22,7 @@ from .rope_kernels import (
     product_scan_kernel,
     sum_scan_kernel,
     tension_rope_kernel,
+    turn_kernel,
     wrench_kernel,
 )
 
@@ -95,9 +96,11 @@ def capstan_coefficients(
 def _cross_divisions(
     top: Topology, index: RopeIndex, joints: dict, twists: MX | None, loc0: MX, loc1: MX
 ) -> list[MX]:
-    """Length, unit vectors (start and end body frame) and, with capstan friction, length
-    rate of every division across a joint, in the order of ``index.cross``: one kernel call
-    per chunk of ``index.chunk`` divisions at one joint, which reads the joint's pose once."""
+    """Length, unit vector (start body frame), reach and, with capstan friction, unit vector
+    in the end body's frame and length rate of every division across a joint
+    (:func:`~.rope_kernels.division_kernel`), in the order of ``index.cross``: one kernel
+    call per chunk of ``index.chunk`` divisions at one joint, which reads the joint's pose
+    once."""
     joint_of = index.chunk_joints()
     args = [joints["rel"][:, joint_of], joints["offset"][:, joint_of], loc0, loc1]
     if top.capstan:
@@ -106,15 +109,18 @@ def _cross_divisions(
 
 
 def _body_wrenches(
-    index: RopeIndex, n_bodies: int, tension: MX, u_start: MX, u_end: MX, loc0: MX, loc1: MX
+    index: RopeIndex, n_bodies: int, tension: MX, u_start: MX, reach: MX, loc0: MX, rel: MX
 ) -> MX:
     """The rope wrenches (6 x bodies: moment about the body origin, force; body frames)
     from the tensions (N) of the cross divisions: the pulls of every chunk summed in its
-    kernel, then per body by products with sparse 0/1 constants."""
+    kernel, then per start body and per joint by products with sparse 0/1 constants, the
+    pulls on a joint's end body turned into its frame once (``rel``: 9 x joints)."""
     n_chunks = len(index.chunk_joints())
-    start, end = wrench_kernel(index.chunk).map(n_chunks)(tension, u_start, u_end, loc0, loc1)
-    to_start, to_end = (sparse_dm(m) for m in index.wrench_gather(n_bodies))
-    return ca.mtimes(start, to_start) + ca.mtimes(end, to_end)
+    start, end = wrench_kernel(index.chunk).map(n_chunks)(tension, u_start, reach, loc0)
+    to_start, to_joint = (sparse_dm(m) for m in index.wrench_gather(n_bodies))
+    n_joints = n_bodies - 1
+    turned = turn_kernel().map(n_joints)(rel, ca.mtimes(end, to_joint))
+    return ca.mtimes(start, to_start) + ca.horzcat(MX.zeros(6, 1), turned)
 
 
 def rope_network(
@@ -139,7 +145,9 @@ def rope_network(
     n_cross, n_bodies = len(index.cross), top.n_links + 1
     loc0 = ca.reshape(derived["cross_loc0"], 3, n_cross)
     loc1 = ca.reshape(derived["cross_loc1"], 3, n_cross)
-    length_c, u_start_c, u_end_c, *rate = _cross_divisions(top, index, joints, twists, loc0, loc1)
+    length_c, u_start_c, reach_c, *friction = _cross_divisions(
+        top, index, joints, twists, loc0, loc1
+    )
     n_inner = len(index.inner)
     inner_l = ca.reshape(derived["inner_length"], 1, n_inner)
     inner_u = ca.reshape(derived["inner_u"], 3, n_inner)
@@ -150,7 +158,8 @@ def rope_network(
     # l0 take them: the stretch l - l0 (about 1e-3 l) cancels consistently
     rope_length = ca.mtimes(rope_sum, ca.transpose(length))
     if top.capstan:
-        ldot = ca.horzcat(rate[0], MX.zeros(1, n_inner))[:, order]
+        u_end_c, rate = friction
+        ldot = ca.horzcat(rate, MX.zeros(1, n_inner))[:, order]
         coeff = capstan_coefficients(
             index, par, ca.horzcat(u_start_c, inner_u), ca.horzcat(u_end_c, inner_u), ldot,
             drive_rate, mode,
@@ -174,8 +183,8 @@ def rope_network(
         t1_energy = tension_rope_kernel().map(top.n_ropes)(_row(drive), _row(rope_length))
     t1 = t1_energy[0, :]
     tension = t1[:, index.rope_of] if coeff is None else coeff * t1[:, index.rope_of]
-    wrenches = _body_wrenches(index, n_bodies, tension[:, index.cross], u_start_c, u_end_c,
-                              loc0, loc1)  # fmt: skip
+    wrenches = _body_wrenches(index, n_bodies, tension[:, index.cross], u_start_c, reach_c,
+                              loc0, joints["rel"])  # fmt: skip
     return LoopedRopeForces(
         tensions=ca.transpose(tension),
         lengths=rope_length,
