@@ -93,9 +93,9 @@ def measure_round(arm: dict) -> tuple[float, float, float]:
     return rhs_s, min_time(run(n), 3), min_time(run(2 * n), 3)
 
 
-def _step(times: tuple[float, float, float], n: int) -> float:
-    """The RK4 step (s) from one ``measure_round`` result of an arm with ``n`` steps."""
-    return (times[2] - times[1]) / n
+def _step(times: tuple[float, float, float], arm: dict) -> float:
+    """The RK4 step (s) from one ``measure_round`` result of ``arm``."""
+    return (times[2] - times[1]) / arm["steps"]
 
 
 def measure(arms: list[dict], rounds: int, ref: int) -> None:
@@ -110,22 +110,18 @@ def measure(arms: list[dict], rounds: int, ref: int) -> None:
     per_round = [[measure_round(arm) for arm in arms] for _ in range(rounds)]
     least = [tuple(min(r[i][k] for r in per_round) for k in range(3)) for i in range(len(arms))]
 
-    def per_element(i: int) -> tuple[float, float]:
-        arm = arms[i]
-        return least[i][0] / arm["elements"], _step(least[i], arm["steps"]) / arm["elements"]
+    def per_element(times: tuple[float, float, float], i: int) -> tuple[float, float]:
+        """RHS and RK4 step (s) per (DOF + divisions) of arm ``i`` from ``times``."""
+        return times[0] / arms[i]["elements"], _step(times, arms[i]) / arms[i]["elements"]
 
-    ref_rhs, ref_step = per_element(ref)
+    ref_rhs, ref_step = per_element(least[ref], ref)
     for i, arm in enumerate(arms):
-        rhs, step = per_element(i)
-        ratio = [
-            (_step(r[i], arm["steps"]) / arm["elements"])
-            / (_step(r[ref], arms[ref]["steps"]) / arms[ref]["elements"])
-            for r in per_round
-        ]
+        rhs, step = per_element(least[i], i)
+        ratio = [per_element(r[i], i)[1] / per_element(r[ref], ref)[1] for r in per_round]
         arm.update(
             {
                 "rhs_us": least[i][0] * 1e6,
-                "rk4_step_us": _step(least[i], arm["steps"]) * 1e6,
+                "rk4_step_us": _step(least[i], arm) * 1e6,
                 "rk4_step_ns_per_dof_plus_division": step * 1e9,
                 "per_element_over_reference": step / ref_step,
                 "rhs_per_element_over_reference": rhs / ref_rhs,

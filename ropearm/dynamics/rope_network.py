@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 
 import casadi as ca
 
+from . import spatial as sp
 from .chain import Chain, ChainState, link_node
 from .derived import DerivedParameters
 from .ropes import (
@@ -173,10 +174,10 @@ def add_end_pulls(rope_n: list, rope_f: list, end_pulls: dict, poses: dict) -> N
     """Add the summed pulls on every end body (:func:`add_division_forces`) to its node
     wrench, turned from the start body's frame into its own."""
     for (b0, b1), (force, moment) in end_pulls.items():
-        rot_t = poses[(b0, b1)][0].T
+        n1, f1 = sp.force_to_child(moment, force, poses[(b0, b1)][0])
         i1 = link_node(b1)
-        rope_f[i1] += ca.mtimes(rot_t, force)
-        rope_n[i1] += ca.mtimes(rot_t, moment)
+        rope_f[i1] += f1
+        rope_n[i1] += n1
 
 
 def rope_forces(

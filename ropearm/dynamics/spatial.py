@@ -73,6 +73,12 @@ def force_to_parent(n: SX, f: SX, rot: SX, r: SX) -> tuple[SX, SX]:
     return ca.mtimes(rot, n) + ca.cross(r, fp), fp
 
 
+def force_to_child(n: SX, f: SX, rot: SX) -> tuple[SX, SX]:
+    """A force vector (moment, force; parent coordinates) in child coordinates about the same
+    point: ``rot`` is the child's orientation in the parent frame."""
+    return ca.mtimes(rot.T, n), ca.mtimes(rot.T, f)
+
+
 def motion_to_child(w: SX, v: SX, rot: SX, r: SX) -> tuple[SX, SX]:
     """A motion vector of the parent frame (parent coordinates, velocity of the parent origin)
     as seen at the child origin in child coordinates (``rot``, ``r`` as in

@@ -95,8 +95,7 @@ def world_wrench_in_body(rot, force, torque, point=None) -> tuple:
     """A wrench given in the world frame (``force`` N, ``torque`` N*m, acting at ``point``
     of the body, m, body frame; None: the body origin) as the body-frame moment about the
     body origin and force; ``rot`` is the body's orientation (body to world)."""
-    f = ca.mtimes(rot.T, force)
-    n = ca.mtimes(rot.T, torque)
+    n, f = sp.force_to_child(torque, force, rot)
     return (n if point is None else n + ca.cross(point, f)), f
 
 

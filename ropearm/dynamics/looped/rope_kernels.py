@@ -18,6 +18,7 @@ from ..ropes import (
     regularised_angle,
     unstretched_length,
 )
+from ..spatial import force_to_child
 from .packing import Pack, mat3
 
 SX = ca.SX
@@ -101,12 +102,8 @@ def turn_kernel() -> ca.Function:
     """A wrench (moment, force) from the start body's frame of a joint into its end body's,
     whose orientation in the start body's frame is ``rel`` (column major)."""
     rel, wrench = SX.sym("rel", 9), SX.sym("wrench", 6)
-    rot_t = mat3(rel).T
-    return ca.Function(
-        "ropearm_k_turn",
-        [rel, wrench],
-        [ca.vertcat(ca.mtimes(rot_t, wrench[0:3]), ca.mtimes(rot_t, wrench[3:6]))],
-    )
+    turned = force_to_child(wrench[0:3], wrench[3:6], mat3(rel))
+    return ca.Function("ropearm_k_turn", [rel, wrench], [ca.vertcat(*turned)])
 
 
 def angle_kernel() -> ca.Function:
