@@ -7,9 +7,25 @@ primitives, so the looped code does the same arithmetic as the unrolled one. Con
 there: motion vectors (angular, linear), force vectors (moment about the node origin, force),
 node coordinates; the cross turns about x of its parent (offset ``offset``, fixed rotation
 ``fixed`` before the joint rotation), the link about y of the cross (offset zero).
+
+Every kernel comes in two kinds, as the unrolled chain's nodes do: the joint at the mount
+(``mount=True``: any fixed rotation and offset, given as numbers) and the joints after it,
+whose fixed rotation is the identity and whose offset is the parent link's length along z.
+Their kernels take the cosines and sines of the two joint angles and that length and build
+the rotations and the offset with their zeros and ones as constants, and the
+velocity-product accelerations without their zero entries, so that the products cost what
+they cost in the unrolled code (the articulated-body inward kernel has 602 instructions
+instead of 1034).
+
+What the outward pass hands the later passes about a joint is one packed column
+(:data:`JOINT`), and what the articulated-body inward pass hands the outward one is another
+(:data:`PROJECTION`): a ``mapaccum`` copies every per-step result of every step once per
+level of its loop nest, one call per result, so few results per step cost less than many.
 """
 
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 import casadi as ca
 
@@ -24,13 +40,25 @@ ZERO3 = SX.zeros(3, 1)
 INERTIA = 10
 
 POSE = Pack(("rw", 9), ("pw", 3), ("w", 3), ("v", 3))
-JOINT_IN = Pack(("angle", 2), ("rate", 2), ("offset", 3), ("fixed", 9))
-JOINT_OUT = Pack(
-    ("rjc", 9), ("rjl", 9), ("rel", 9),
-    ("wc", 3), ("vc", 3), ("cwc", 3), ("cvc", 3), ("cwl", 3), ("cvl", 3),
-)  # fmt: skip
-GEOMETRY = Pack(("rjc", 9), ("rjl", 9), ("offset", 3))
-RATES = Pack(("cwc", 3), ("cvc", 3), ("cwl", 3), ("cvl", 3))
+#: the outward pass's per-step arguments: at the mount the offset (m) and fixed rotation
+#: (column major), after it the parent link's length (m)
+JOINT_IN = {
+    True: Pack(("angle", 2), ("rate", 2), ("offset", 3), ("fixed", 9)),
+    False: Pack(("angle", 2), ("rate", 2), ("length", 1)),
+}
+#: the velocity-product accelerations ``w x e q'`` of the cross (axis x) and the link
+#: (axis y), angular and linear, without the entry on the joint axis (always zero)
+RATES = Pack(("cwc", 2), ("cvc", 2), ("cwl", 2), ("cvl", 2))
+#: axis of the node each entry of :data:`RATES` belongs to
+RATE_AXIS = {"cwc": 0, "cvc": 0, "cwl": 1, "cvl": 1}
+#: what the later passes take about a joint: its geometry (at the mount the two rotations,
+#: column major, and the offset in m; after it cos and sin of the two angles and the
+#: parent link's length in m), the end link's orientation in the start link's frame
+#: (``rel``, column major, for the ropes) and :data:`RATES`
+JOINT = {
+    True: Pack(("rjc", 9), ("rjl", 9), ("offset", 3), ("rel", 9), *RATES.fields),
+    False: Pack(("cs", 4), ("length", 1), ("rel", 9), *RATES.fields),
+}
 ARTICULATED = Pack(("ia", 27), ("pn", 3), ("pf", 3))
 PROJECTION = Pack(
     ("ua_c", 3), ("ub_c", 3), ("dd_c", 1), ("uu_c", 1),
@@ -39,6 +67,48 @@ PROJECTION = Pack(
 LINK_LOAD = Pack(("inertia", INERTIA), ("fn", 3), ("ff", 3), ("w", 3), ("v", 3))
 ACCEL = Pack(("aw", 3), ("av", 3))
 FORCE = Pack(("n", 3), ("f", 3))
+
+
+@dataclass
+class JointData:
+    """A joint's two rotations (cross in parent, link in cross), offset (m) and full
+    velocity-product accelerations (3-vectors by :data:`RATES` name), as SX."""
+
+    rjc: SX
+    rjl: SX
+    offset: SX
+    rates: dict[str, SX]
+
+
+def _without_axis(v: SX, axis: int) -> SX:
+    """The two entries of ``v`` off the joint axis (the one on it must be a zero)."""
+    if not v[axis].is_zero():
+        raise AssertionError(f"velocity product: entry {axis} is not structurally zero")
+    return ca.vertcat(*[v[i] for i in range(3) if i != axis])
+
+
+def _with_axis(v: SX, axis: int) -> SX:
+    """The 3-vector of two entries off the joint axis, zero on it."""
+    entries = [v[0], v[1]]
+    entries.insert(axis, SX(0))
+    return ca.vertcat(*entries)
+
+
+def joint_data(mount: bool, with_rates: bool = True) -> tuple[SX, JointData]:
+    """A symbolic :data:`JOINT` column and what it holds (``with_rates=False``: the
+    velocity products as zeros, for unit-acceleration passes)."""
+    column, j = JOINT[mount].sym("joint")
+    if mount:
+        rjc, rjl, offset = mat3(j["rjc"]), mat3(j["rjl"]), j["offset"]
+    else:
+        cs = j["cs"]
+        rjc, rjl = sp.rot_axis(0, cs[0], cs[1]), sp.rot_axis(1, cs[2], cs[3])
+        offset = ca.vertcat(0, 0, j["length"])
+    rates = {
+        name: _with_axis(j[name], RATE_AXIS[name]) if with_rates else ZERO3
+        for name, _ in RATES.fields
+    }
+    return column, JointData(rjc, rjl, offset, rates)
 
 
 def inertia_of(v: SX) -> sp.SpatialInertia:
@@ -67,46 +137,50 @@ def _axis_vector(axis: int, value) -> SX:
     return e
 
 
-def _joint_rotations(angle: SX, fixed: SX) -> tuple[SX, SX]:
-    rjc = ca.mtimes(mat3(fixed), sp.rot_axis(0, ca.cos(angle[0]), ca.sin(angle[0])))
-    return rjc, sp.rot_axis(1, ca.cos(angle[1]), ca.sin(angle[1]))
-
-
-def outward_kernel(relative: bool) -> ca.Function:
+def outward_kernel(relative: bool, mount: bool) -> ca.Function:
     """Forward kinematics and velocities of one joint: carry the parent link's pose and
     twist (:data:`POSE`; with ``relative`` also its twist relative to the platform, for the
-    rope length rates); per step the joint's angles (rad), rates (rad/s), offset (m) and
-    fixed rotation (:data:`JOINT_IN`); gives the link's carry and :data:`JOINT_OUT`."""
+    rope length rates); per step :data:`JOINT_IN` (angles in rad, rates in rad/s); gives the
+    link's carry and the joint's :data:`JOINT` column."""
     carry_pack = Pack(*POSE.fields, *((("w_rel", 3), ("v_rel", 3)) if relative else ()))
     carry, c = carry_pack.sym("parent")
-    step, s = JOINT_IN.syms("joint")
-    rjc, rjl = _joint_rotations(s["angle"], s["fixed"])
+    step, s = JOINT_IN[mount].syms("joint")
+    cos, sin = ca.cos(s["angle"]), ca.sin(s["angle"])
+    rjc, rjl = sp.rot_axis(0, cos[0], sin[0]), sp.rot_axis(1, cos[1], sin[1])
+    if mount:
+        rjc, offset = ca.mtimes(mat3(s["fixed"]), rjc), s["offset"]
+        geometry = {"rjc": flat3(rjc), "rjl": flat3(rjl), "offset": offset}
+    else:
+        offset = ca.vertcat(0, 0, s["length"])
+        geometry = {"cs": ca.vertcat(cos[0], sin[0], cos[1], sin[1]), "length": s["length"]}
     rot = mat3(c["rw"])
-    rwc, pwc = ca.mtimes(rot, rjc), c["pw"] + ca.mtimes(rot, s["offset"])
+    rwc, pwc = ca.mtimes(rot, rjc), c["pw"] + ca.mtimes(rot, offset)
     ec, el = _axis_vector(0, s["rate"][0]), _axis_vector(1, s["rate"][1])
-    wc, vc = sp.motion_to_child(c["w"], c["v"], rjc, s["offset"])
+    wc, vc = sp.motion_to_child(c["w"], c["v"], rjc, offset)
     wc = wc + ec
     wl, vl = sp.motion_to_child(wc, vc, rjl, ZERO3)
     wl = wl + el
     out = {"rw": flat3(ca.mtimes(rwc, rjl)), "pw": pwc + ca.mtimes(rwc, ZERO3), "w": wl, "v": vl}
     if relative:
-        wrc, vrc = sp.motion_to_child(c["w_rel"], c["v_rel"], rjc, s["offset"])
+        wrc, vrc = sp.motion_to_child(c["w_rel"], c["v_rel"], rjc, offset)
         wrl, vrl = sp.motion_to_child(wrc + ec, vrc, rjl, ZERO3)
         out.update({"w_rel": wrl + el, "v_rel": vrl})
-    per_step = {
-        "rjc": flat3(rjc),
-        "rjl": flat3(rjl),
+    products = {
+        "cwc": ca.cross(wc, ec), "cvc": ca.cross(vc, ec),
+        "cwl": ca.cross(wl, el), "cvl": ca.cross(vl, el),
+    }  # fmt: skip
+    joint = {
+        **geometry,
         "rel": flat3(ca.mtimes(rjc, rjl)),
-        "wc": wc,
-        "vc": vc,
-        "cwc": ca.cross(wc, ec),
-        "cvc": ca.cross(vc, ec),
-        "cwl": ca.cross(wl, el),
-        "cvl": ca.cross(vl, el),
+        **{name: _without_axis(v, RATE_AXIS[name]) for name, v in products.items()},
     }
     return ca.Function(
-        "ropearm_k_outward", [carry, *step], [carry_pack.join(out), *JOINT_OUT.args(per_step)]
+        _name("outward", mount), [carry, *step], [carry_pack.join(out), JOINT[mount].join(joint)]
     )
+
+
+def _name(kernel: str, mount: bool) -> str:
+    return f"ropearm_k_{kernel}{'_mount' if mount else ''}"
 
 
 def _bias(body: sp.SpatialInertia, w: SX, v: SX, fn: SX, ff: SX) -> tuple[SX, SX]:
@@ -129,37 +203,36 @@ def _project(ia, pn, pf, axis: int, tau, cw, cv):
     return (ua, ub, dd, uu), projected, pn + cn + ua * gain, pf + cf + ub * gain
 
 
-def aba_inward_kernel() -> ca.Function:
+def aba_inward_kernel(mount: bool) -> ca.Function:
     """The ABA's inward pass over one joint, from the link to the cross to the parent: carry
     the articulated inertia and bias force handed to the link by its child
     (:data:`ARTICULATED`, link coordinates); per step the link's load (:data:`LINK_LOAD`:
-    inertia, applied wrench, twist), the joint torques (N*m), :data:`GEOMETRY` and
-    :data:`RATES`; gives the carry for the parent and :data:`PROJECTION`."""
+    inertia, applied wrench, twist), the joint torques (N*m) and the :data:`JOINT` column;
+    gives the carry for the parent and the :data:`PROJECTION` column."""
     carry, c = ARTICULATED.sym("child")
     load, ld = LINK_LOAD.syms("load")
     tau = SX.sym("tau", 2)
-    geometry, g = GEOMETRY.syms("geometry")
-    rates, r = RATES.syms("rates")
+    joint, jd = joint_data(mount)
+    r = jd.rates
     body = inertia_of(ld["inertia"])
     ia_l = sp.ArticulatedInertia.of_body(body) + articulated_of(c["ia"])
     pn_l, pf_l = _bias(body, ld["w"], ld["v"], ld["fn"], ld["ff"])
     pn_l, pf_l = pn_l + c["pn"], pf_l + c["pf"]
-    rjc, rjl = mat3(g["rjc"]), mat3(g["rjl"])
     link, proj_l, n2, f2 = _project(ia_l, pn_l, pf_l, 1, tau[1], r["cwl"], r["cvl"])
-    ia_c = sp.ArticulatedInertia.zero() + proj_l.to_parent(rjl, ZERO3)
-    pn_c, pf_c = sp.force_to_parent(n2, f2, rjl, ZERO3)
+    ia_c = sp.ArticulatedInertia.zero() + proj_l.to_parent(jd.rjl, ZERO3)
+    pn_c, pf_c = sp.force_to_parent(n2, f2, jd.rjl, ZERO3)
     pn_c, pf_c = -ZERO3 + pn_c, -ZERO3 + pf_c
     cross, proj_c, n2c, f2c = _project(ia_c, pn_c, pf_c, 0, tau[0], r["cwc"], r["cvc"])
-    ia_p = proj_c.to_parent(rjc, g["offset"])
-    pn_p, pf_p = sp.force_to_parent(n2c, f2c, rjc, g["offset"])
+    ia_p = proj_c.to_parent(jd.rjc, jd.offset)
+    pn_p, pf_p = sp.force_to_parent(n2c, f2c, jd.rjc, jd.offset)
     names = ("ua", "ub", "dd", "uu")
     out = {f"{k}_c": v for k, v in zip(names, cross, strict=True)}
     out.update({f"{k}_l": v for k, v in zip(names, link, strict=True)})
     carry_out = ARTICULATED.join({"ia": articulated_flat(ia_p), "pn": pn_p, "pf": pf_p})
     return ca.Function(
-        "ropearm_k_aba_inward",
-        [carry, *load, tau, *geometry, *rates],
-        [carry_out, *PROJECTION.args(out)],
+        _name("aba_inward", mount),
+        [carry, *load, tau, joint],
+        [carry_out, PROJECTION.join(out)],
     )
 
 
@@ -171,24 +244,23 @@ def _joint_acceleration(aw, av, rot, offset, cw, cv, projection: tuple, axis: in
     return wi + _axis_vector(axis, qi), vi, qi
 
 
-def aba_outward_kernel() -> ca.Function:
+def aba_outward_kernel(mount: bool) -> ca.Function:
     """The ABA's outward pass over one joint: carry the parent link's acceleration
-    (:data:`ACCEL`, rad/s^2 and m/s^2, parent coordinates); per step :data:`GEOMETRY`,
-    :data:`RATES` and :data:`PROJECTION`; gives the link's and the joint accelerations
-    (rad/s^2)."""
+    (:data:`ACCEL`, rad/s^2 and m/s^2, parent coordinates); per step the :data:`JOINT` and
+    :data:`PROJECTION` columns; gives the link's and the joint accelerations (rad/s^2)."""
     carry, c = ACCEL.sym("parent")
-    geometry, g = GEOMETRY.syms("geometry")
-    rates, r = RATES.syms("rates")
-    projection, p = PROJECTION.syms("projection")
+    joint, jd = joint_data(mount)
+    r = jd.rates
+    projection, p = PROJECTION.sym("projection")
     cross = (p["ua_c"], p["ub_c"], p["dd_c"], p["uu_c"])
     link = (p["ua_l"], p["ub_l"], p["dd_l"], p["uu_l"])
     aw, av, q0 = _joint_acceleration(
-        c["aw"], c["av"], mat3(g["rjc"]), g["offset"], r["cwc"], r["cvc"], cross, 0
+        c["aw"], c["av"], jd.rjc, jd.offset, r["cwc"], r["cvc"], cross, 0
     )
-    aw, av, q1 = _joint_acceleration(aw, av, mat3(g["rjl"]), ZERO3, r["cwl"], r["cvl"], link, 1)
+    aw, av, q1 = _joint_acceleration(aw, av, jd.rjl, ZERO3, r["cwl"], r["cvl"], link, 1)
     return ca.Function(
-        "ropearm_k_aba_outward",
-        [carry, *geometry, *rates, *projection],
+        _name("aba_outward", mount),
+        [carry, joint, projection],
         [ca.vertcat(aw, av), ca.vertcat(q0, q1)],
     )
 
@@ -198,42 +270,44 @@ def _node_acceleration(aw, av, rot, offset, cw, cv, qdd, axis: int):
     return wi + cw + _axis_vector(axis, qdd), vi + cv
 
 
-def rnea_outward_kernel() -> ca.Function:
+def rnea_outward_kernel(mount: bool, with_rates: bool = True) -> ca.Function:
     """Recursive Newton-Euler, outward over one joint: carry the parent link's acceleration
-    (:data:`ACCEL`); per step :data:`GEOMETRY`, :data:`RATES` and the joint accelerations
+    (:data:`ACCEL`); per step the :data:`JOINT` column (``with_rates=False``: its velocity
+    products taken as zero, for unit-acceleration passes) and the joint accelerations
     (rad/s^2); gives the link's acceleration."""
     carry, c = ACCEL.sym("parent")
-    geometry, g = GEOMETRY.syms("geometry")
-    rates, r = RATES.syms("rates")
+    joint, jd = joint_data(mount, with_rates)
+    r = jd.rates
     qdd = SX.sym("qdd", 2)
-    aw, av = _node_acceleration(c["aw"], c["av"], mat3(g["rjc"]), g["offset"], r["cwc"],
-                                r["cvc"], qdd[0], 0)  # fmt: skip
-    aw, av = _node_acceleration(aw, av, mat3(g["rjl"]), ZERO3, r["cwl"], r["cvl"], qdd[1], 1)
+    aw, av = _node_acceleration(c["aw"], c["av"], jd.rjc, jd.offset, r["cwc"], r["cvc"], qdd[0], 0)
+    aw, av = _node_acceleration(aw, av, jd.rjl, ZERO3, r["cwl"], r["cvl"], qdd[1], 1)
     return ca.Function(
-        "ropearm_k_rnea_outward", [carry, *geometry, *rates, qdd], [ca.vertcat(aw, av)]
+        _name("rnea_outward", mount) + ("" if with_rates else "_unit"),
+        [carry, joint, qdd],
+        [ca.vertcat(aw, av)],
     )
 
 
-def rnea_inward_kernel() -> ca.Function:
+def rnea_inward_kernel(mount: bool) -> ca.Function:
     """Recursive Newton-Euler, inward over one joint: carry the force handed to the link by
     its child (:data:`FORCE`); per step the link's load (:data:`LINK_LOAD`), its
-    acceleration (:data:`ACCEL`, packed) and :data:`GEOMETRY`; gives the force handed to the
-    parent and the two joint forces (N*m)."""
+    acceleration (:data:`ACCEL`, packed) and the :data:`JOINT` column; gives the force
+    handed to the parent and the two joint forces (N*m)."""
     carry, c = FORCE.sym("child")
     load, ld = LINK_LOAD.syms("load")
     acc, a = ACCEL.sym("acc")
-    geometry, g = GEOMETRY.syms("geometry")
+    joint, jd = joint_data(mount, with_rates=False)
     body = inertia_of(ld["inertia"])
     pn, pf = _bias(body, ld["w"], ld["v"], ld["fn"], ld["ff"])
     an, af = body.times(a["aw"], a["av"])
     pn, pf = pn + an + c["n"], pf + af + c["f"]
     gen_l = pn[1]
-    pn, pf = sp.force_to_parent(pn, pf, mat3(g["rjl"]), ZERO3)
+    pn, pf = sp.force_to_parent(pn, pf, jd.rjl, ZERO3)
     pn, pf = -ZERO3 + pn, -ZERO3 + pf
     gen_c = pn[0]
-    pn, pf = sp.force_to_parent(pn, pf, mat3(g["rjc"]), g["offset"])
+    pn, pf = sp.force_to_parent(pn, pf, jd.rjc, jd.offset)
     return ca.Function(
-        "ropearm_k_rnea_inward",
-        [carry, *load, acc, *geometry],
+        _name("rnea_inward", mount),
+        [carry, *load, acc, joint],
         [ca.vertcat(pn, pf), ca.vertcat(gen_c, gen_l)],
     )

@@ -111,6 +111,47 @@ def _reversed(m: MX) -> MX:
     return m[:, list(range(m.size2() - 1, -1, -1))]
 
 
+def _first(arrays: list[MX]) -> list[MX]:
+    """The mount joint's column of every per-joint array."""
+    return [a[:, 0] for a in arrays]
+
+
+def _rest(arrays: list[MX]) -> list[MX]:
+    """The columns of the joints after the mount."""
+    return [a[:, 1:] for a in arrays]
+
+
+def _join(first: list[MX], rest: list[MX]) -> list[MX]:
+    """Per-joint results of the mount joint and of the others, one column per joint."""
+    return [ca.horzcat(a, b) for a, b in zip(first, rest, strict=True)] if rest else first
+
+
+def _outward_pass(kernel_of, name: str, carry: MX, mount: list[MX], chain: list[MX]):
+    """A recursion from the mount outwards: ``kernel_of(True)`` over the mount joint, then
+    ``kernel_of(False)`` by ``mapaccum`` over the others (``mount``, ``chain``: their
+    per-step arguments). The results (carries first) of the mount joint and of the others
+    (empty if there are none), one column per joint."""
+    first = kernel_of(True).call([carry, *mount])
+    n = chain[0].size2()
+    rest = kernel_of(False).mapaccum(name, n).call([first[0], *chain]) if n else []
+    return first, rest
+
+
+def _inward_pass(kernel_of, name: str, carry: MX, mount: list[MX], chain: list[MX]):
+    """A recursion from the tip inwards: ``kernel_of(False)`` by ``mapaccum`` over the joints
+    after the mount, from the last, then ``kernel_of(True)`` over the mount joint. The carry
+    it hands the platform, and the per-step results of the mount joint and of the others
+    (in joint order; empty if there are none)."""
+    n = chain[0].size2()
+    rest = []
+    if n:
+        loop = kernel_of(False).mapaccum(name, n)
+        carries, *rest = loop.call([carry, *[_reversed(a) for a in chain]])
+        carry = carries[:, n - 1]
+    final, *first = kernel_of(True).call([carry, *mount])
+    return final, first, [_reversed(r) for r in rest]
+
+
 class LoopedModel:
     """Symbols, expressions and CasADi functions of one topology (and variant), looped."""
 
@@ -148,7 +189,7 @@ class LoopedModel:
         ropes_mode = "tension" if top.variant == "rigid" else "elastic"
         self.ropes = rope_network(
             top, self.index, par, D,
-            {"rel": self.joint["rel"], "offset": self.offsets},
+            {"rel": self.joint_rel, "offset": self.offsets},
             self.twists, U["drive"], U["drive_rate"], ropes_mode,
         )  # fmt: skip
         self.tip_origin = ca.vertcat(0, 0, par["links.length"][n - 1]) + par["tip.offset"]
@@ -173,29 +214,30 @@ class LoopedModel:
         return ca.mtimes(t, X["group_angles"]), ca.mtimes(t, X["group_rates"])
 
     def _outward(self, X: dict, rw0: MX, fixed: MX) -> None:
-        """Poses, twists and velocity-product accelerations of every joint and body."""
+        """Poses, twists and velocity-product accelerations of every joint and body, and
+        the :data:`~.chain_kernels.JOINT` columns the later passes take (:attr:`joints`:
+        the mount joint's, and the others' one column per joint)."""
         top, n = self.top, self.top.n_links
-        steps = ck.JOINT_IN.args(
-            {
-                "angle": ca.reshape(self.angles, 2, n),
-                "rate": ca.reshape(self.rates, 2, n),
-                "offset": self.offsets,
-                "fixed": fixed,
-            }
-        )
+        angle, rate = ca.reshape(self.angles, 2, n), ca.reshape(self.rates, 2, n)
         carry = [rw0, X["position"], X["angular_velocity"], X["linear_velocity"]]
         if top.capstan:
             carry.append(MX.zeros(6, 1))
-        kernel = ck.outward_kernel(top.capstan)
-        links, *per_step = kernel.mapaccum("ropearm_outward", n)(ca.vertcat(*carry), *steps)
-        self.joint = dict(zip([name for name, _ in ck.JOINT_OUT.fields], per_step, strict=True))
+        mount_in = {"angle": angle[:, 0], "rate": rate[:, 0], "offset": self.offsets[:, 0],
+                    "fixed": fixed[:, 0]}  # fmt: skip
+        chain_in = {"angle": angle[:, 1:], "rate": rate[:, 1:], "length": self.offsets[2, 1:]}
+        first, rest = _outward_pass(
+            lambda mount: ck.outward_kernel(top.capstan, mount), "ropearm_outward",
+            ca.vertcat(*carry), ck.JOINT_IN[True].args(mount_in), ck.JOINT_IN[False].args(chain_in),
+        )  # fmt: skip
+        self.joints = {"mount": first[1], "chain": rest[1] if rest else MX(ck.JOINT[False].size, 0)}
+        links = _join(first[:1], rest[:1])[0]
         self.rw = ca.horzcat(rw0, links[0:9, :])
         self.pw = ca.horzcat(X["position"], links[9:12, :])
         self.w = ca.horzcat(X["angular_velocity"], links[12:15, :])
         self.v = ca.horzcat(X["linear_velocity"], links[15:18, :])
         self.twists = ca.horzcat(MX.zeros(6, 1), links[18:24, :]) if top.capstan else None
-        self.geometry = {"rjc": self.joint["rjc"], "rjl": self.joint["rjl"], "offset": self.offsets}
-        self.product_rates = {name: self.joint[name] for name, _ in ck.RATES.fields}
+        (a, b), (c, d) = (ck.JOINT[mount].offsets["rel"] for mount in (True, False))
+        self.joint_rel = ca.horzcat(self.joints["mount"][a:b, :], self.joints["chain"][c:d, :])
 
     def _external(self, U: dict) -> MX:
         n = self.top.n_links
@@ -244,46 +286,48 @@ class LoopedModel:
 
     def _aba(self) -> MX:
         n = self.top.n_links
-        tau = ca.reshape(self.tau, 2, n)
-        inward = ck.aba_inward_kernel().mapaccum("ropearm_aba_inward", n)
-        steps = [
-            *ck.LINK_LOAD.args(self._link_loads()), tau, *ck.GEOMETRY.args(self.geometry),
-            *ck.RATES.args(self.product_rates),
-        ]  # fmt: skip
-        carries, *projection = inward(
-            MX.zeros(ck.ARTICULATED.size, 1), *[_reversed(a) for a in steps]
-        )
+        loads = [*ck.LINK_LOAD.args(self._link_loads()), ca.reshape(self.tau, 2, n)]
+        carry, first, rest = _inward_pass(
+            ck.aba_inward_kernel, "ropearm_aba_inward", MX.zeros(ck.ARTICULATED.size, 1),
+            [*_first(loads), self.joints["mount"]], [*_rest(loads), self.joints["chain"]],
+        )  # fmt: skip
         aw, av = _aba_root_kernel()(
             self.inertia[:, 0], self.w[:, 0], self.v[:, 0], self.wrenches[0:3, 0],
-            self.wrenches[3:6, 0], carries[:, n - 1],
+            self.wrenches[3:6, 0], carry,
         )  # fmt: skip
-        outward = ck.aba_outward_kernel().mapaccum("ropearm_aba_outward", n)
-        _, qdd = outward(
-            ca.vertcat(aw, av), *ck.GEOMETRY.args(self.geometry),
-            *ck.RATES.args(self.product_rates), *[_reversed(a) for a in projection],
+        first, rest = _outward_pass(
+            ck.aba_outward_kernel, "ropearm_aba_outward", ca.vertcat(aw, av),
+            [self.joints["mount"], *first], [self.joints["chain"], *rest],
         )  # fmt: skip
+        qdd = _join(first[1:], rest[1:])[0]
         return ca.vertcat(av, aw, ca.vec(qdd))
 
-    def _rnea(self, acc: MX, loads: dict, rates: dict, platform: dict, geometry: dict) -> MX:
+    def _rnea(
+        self, acc: MX, loads: dict, platform: dict, joints: dict, with_rates: bool = True
+    ) -> MX:
         """``M a - b`` (without the joint forces) by Newton-Euler for the accelerations
-        ``acc`` (platform linear, angular, joints) with the link ``loads``, the
-        velocity-product accelerations ``rates``, the platform's ``inertia``, twist (``w``,
-        ``v``) and ``wrench`` and the joint ``geometry``."""
+        ``acc`` (platform linear, angular, joints) with the link ``loads``, the platform's
+        ``inertia``, twist (``w``, ``v``) and ``wrench`` and the :data:`~.chain_kernels.JOINT`
+        columns ``joints`` (as :attr:`joints`; ``with_rates=False``: without their
+        velocity products, for unit-acceleration passes)."""
         n = self.top.n_links
         platform_acc = ca.vertcat(acc[3:6], acc[0:3])
-        outward = ck.rnea_outward_kernel().mapaccum("ropearm_rnea_outward", n)
-        link_acc = outward(
-            platform_acc, *ck.GEOMETRY.args(geometry), *ck.RATES.args(rates),
-            ca.reshape(acc[6:], 2, n),
+        qdd = ca.reshape(acc[6:], 2, n)
+        first, rest = _outward_pass(
+            lambda mount: ck.rnea_outward_kernel(mount, with_rates), "ropearm_rnea_outward",
+            platform_acc, [joints["mount"], qdd[:, 0]], [joints["chain"], qdd[:, 1:]],
         )  # fmt: skip
-        inward = ck.rnea_inward_kernel().mapaccum("ropearm_rnea_inward", n)
-        steps = [*ck.LINK_LOAD.args(loads), link_acc, *ck.GEOMETRY.args(geometry)]
-        carries, gen = inward(MX.zeros(6, 1), *[_reversed(a) for a in steps])
+        loads = ck.LINK_LOAD.args(loads)
+        carry, gen_first, gen_rest = _inward_pass(
+            ck.rnea_inward_kernel, "ropearm_rnea_inward", MX.zeros(6, 1),
+            [*_first(loads), first[0], joints["mount"]],
+            [*_rest(loads), *rest[:1], joints["chain"]],
+        )  # fmt: skip
         pf, pn = _rnea_root_kernel()(
             platform["inertia"], platform["w"], platform["v"], platform["wrench"][0:3],
-            platform["wrench"][3:6], platform_acc, carries[:, n - 1],
+            platform["wrench"][3:6], platform_acc, carry,
         )  # fmt: skip
-        return ca.vertcat(pf, pn, ca.vec(_reversed(gen)))
+        return ca.vertcat(pf, pn, ca.vec(_join(gen_first, gen_rest)[0]))
 
     def _bias(self) -> MX:
         """``b = Q - C(q, v)`` (generalized forces, full coordinates)."""
@@ -294,18 +338,18 @@ class LoopedModel:
         column, mapped over the columns: no velocities, no applied forces."""
         n = self.top.n_links
         inertia = MX.sym("inertia", self.inertia.shape)
-        geometry = {name: MX.sym(name, rows, n) for name, rows in ck.GEOMETRY.fields}
+        joints = {kind: MX.sym(kind, self.joints[kind].shape) for kind in ("mount", "chain")}
         acc = MX.sym("acc", columns.shape[0])
         zero = MX.zeros(3, n)
         loads = {"inertia": inertia[:, 1:], "fn": zero, "ff": zero, "w": zero, "v": zero}
-        rates = {name: zero for name, _ in ck.RATES.fields}
         platform = {"inertia": inertia[:, 0], "w": MX.zeros(3, 1), "v": MX.zeros(3, 1),
                     "wrench": MX.zeros(6, 1)}  # fmt: skip
-        column = self._rnea(acc, loads, rates, platform, geometry)
-        args = [inertia, *ck.GEOMETRY.args(geometry)]
-        f = ca.Function("ropearm_mass_column", [*args, acc], [column])
+        column = self._rnea(acc, loads, platform, joints, with_rates=False)
+        f = ca.Function(
+            "ropearm_mass_column", [inertia, joints["mount"], joints["chain"], acc], [column]
+        )
         return f.map(columns.shape[1])(
-            self.inertia, *ck.GEOMETRY.args(self.geometry), ca.DM(columns)
+            self.inertia, self.joints["mount"], self.joints["chain"], ca.DM(columns)
         )
 
     def _reduced(self) -> MX:
@@ -338,7 +382,7 @@ class LoopedModel:
         (as :meth:`SymbolicModel.full_residual`)."""
         platform = {"inertia": self.inertia[:, 0], "w": self.w[:, 0], "v": self.v[:, 0],
                     "wrench": self.wrenches[:, 0]}  # fmt: skip
-        residual = self._rnea(acc, self._link_loads(), self.product_rates, platform, self.geometry)
+        residual = self._rnea(acc, self._link_loads(), platform, self.joints)
         return residual - ca.vertcat(MX.zeros(6, 1), self.tau)
 
     def with_derived(self, expr: MX) -> MX:
