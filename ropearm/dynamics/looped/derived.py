@@ -19,9 +19,10 @@ from ..layout import parameter_layout
 from ..ropes import connecting_stiffness
 from ..topology import Topology
 from .chain_kernels import INERTIA, inertia_numbers
-from .indexing import RopeIndex, by_law, sparse_dm
+from .indexing import RopeIndex, by_law
 from .packing import Pack, flat3
 from .rope_kernels import inner_division_kernel, straight_length_kernel, unstretched_kernel
+from .segments import rope_sums
 
 SX, MX = ca.SX, ca.MX
 
@@ -140,7 +141,7 @@ def _unstretched_lengths(top: Topology, index: RopeIndex, par: dict, points: MX,
         fixed[:, cols], offsets[:, cols], *cross_points(index, points)
     )
     per_division = ca.horzcat(straight_cross, inner_l)[:, index.cross_then_inner()]
-    straight = ca.mtimes(sparse_dm(index.rope_sum()), ca.transpose(per_division))
+    straight = rope_sums(per_division, index)
     e, a, t0 = par["ropes.youngs_modulus"], par["ropes.area"], par["ropes.pretension"]
     columns = [ca.transpose(v) for v in (straight, e, a, t0)]
     return ca.transpose(by_law(top, unstretched_kernel, columns))

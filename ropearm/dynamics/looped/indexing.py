@@ -88,25 +88,14 @@ class RopeIndex:
         order[self.cross + self.inner] = np.arange(self.n_divisions)
         return order.tolist()
 
-    def rope_sum(self) -> sps.csc_matrix:
-        """The (ropes x divisions) 0/1 matrix that sums over the divisions of each rope."""
-        n = self.n_divisions
-        return sps.csc_matrix(
-            (np.ones(n), (self.rope_of, np.arange(n))), shape=(len(self.first), n)
-        )
+    def divisions_per_rope(self) -> list[int]:
+        """How many divisions every rope has (consecutive in division order)."""
+        return [last - first + 1 for first, last in zip(self.first, self.last, strict=True)]
 
-    def wrench_gather(self, n_bodies: int) -> tuple[sps.csc_matrix, sps.csc_matrix]:
-        """The 0/1 matrices ``A`` with ``W = P A`` that sum the pulls ``P`` (6 x chunks:
-        moment, force) of every chunk of cross divisions: on its joint's start body into the
-        body wrenches (chunks x bodies), and on its joint's end body into one sum per joint
-        (chunks x joints). A product with a dense left factor runs over the chunks of each
-        column, six contiguous entries at a time."""
-        joints = self.chunk_joints()
-        n = len(joints)
-        return tuple(
-            sps.csc_matrix((np.ones(n), (np.arange(n), joints)), shape=(n, columns))
-            for columns in (n_bodies, n_bodies - 1)
-        )
+    def chunks_per_joint(self, n_joints: int) -> list[int]:
+        """How many chunks of cross divisions every joint has (consecutive in chunk order,
+        joint by joint; none for a joint no rope crosses)."""
+        return np.bincount(self.chunk_joints(), minlength=n_joints).tolist()
 
 
 def pair_difference(top: Topology) -> sps.csc_matrix:

@@ -81,7 +81,8 @@ def wrench_kernel(ropes: int = 1) -> ca.Function:
     on the joint's start body (moment about its origin, force; its frame) and on its end
     body (moment about the end body's origin, force; in the start body's frame, as
     :func:`ropearm.dynamics.rope_network.add_division_forces`), from the unit vectors
-    ``u_start`` and the reaches (:func:`division_kernel`)."""
+    ``u_start`` and the reaches (:func:`division_kernel`): one column of 12 (start moment,
+    force, end moment, force)."""
     tension, u_start = SX.sym("tension", 1, ropes), SX.sym("u_start", 3, ropes)
     reach, loc0 = SX.sym("reach", 3, ropes), SX.sym("loc0", 3, ropes)
     start_n, start_f, end_n, end_f = (SX.zeros(3, 1) for _ in range(4))
@@ -94,7 +95,7 @@ def wrench_kernel(ropes: int = 1) -> ca.Function:
     return ca.Function(
         f"ropearm_k_wrench_{ropes}",
         [tension, u_start, reach, loc0],
-        [ca.vertcat(start_n, start_f), ca.vertcat(end_n, end_f)],
+        [ca.vertcat(start_n, start_f, end_n, end_f)],
     )
 
 

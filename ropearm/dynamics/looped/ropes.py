@@ -1,5 +1,6 @@
 """The driving-rope network in looped form: every division by one kernel in a loop, the
-per-rope sums by sparse constant products, the capstan's running sums and products by scans.
+per-rope and per-joint sums by segment sums, the capstan's running sums and products by
+scans.
 
 The arithmetic is that of the unrolled :func:`ropearm.dynamics.rope_network.rope_forces`,
 in the same order (divisions rope by rope from the motor).
@@ -13,7 +14,7 @@ import casadi as ca
 import numpy as np
 
 from ..topology import Topology
-from .indexing import RopeIndex, by_law, sparse_dm
+from .indexing import RopeIndex, by_law
 from .rope_kernels import (
     ROPE_IN,
     angle_kernel,
@@ -25,6 +26,7 @@ from .rope_kernels import (
     turn_kernel,
     wrench_kernel,
 )
+from .segments import rope_sums, segment_sums
 
 MX = ca.MX
 
@@ -113,14 +115,14 @@ def _body_wrenches(
 ) -> MX:
     """The rope wrenches (6 x bodies: moment about the body origin, force; body frames)
     from the tensions (N) of the cross divisions: the pulls of every chunk summed in its
-    kernel, then per start body and per joint by products with sparse 0/1 constants, the
-    pulls on a joint's end body turned into its frame once (``rel``: 9 x joints)."""
-    n_chunks = len(index.chunk_joints())
-    start, end = wrench_kernel(index.chunk).map(n_chunks)(tension, u_start, reach, loc0)
-    to_start, to_joint = (sparse_dm(m) for m in index.wrench_gather(n_bodies))
-    n_joints = n_bodies - 1
-    turned = turn_kernel().map(n_joints)(rel, ca.mtimes(end, to_joint))
-    return ca.mtimes(start, to_start) + ca.horzcat(MX.zeros(6, 1), turned)
+    kernel, then per joint (segment sums over the joint's chunks) on its start body and on
+    its end body, the latter turned into the end body's frame once (``rel``: 9 x joints).
+    Joint ``j`` starts at body ``j``."""
+    n_chunks, n_joints = len(index.chunk_joints()), n_bodies - 1
+    pulls = wrench_kernel(index.chunk).map(n_chunks)(tension, u_start, reach, loc0)
+    per_joint = segment_sums(pulls, index.chunks_per_joint(n_joints))
+    turned = turn_kernel().map(n_joints)(rel, per_joint[6:12, :])
+    return ca.horzcat(per_joint[0:6, :], MX.zeros(6, 1)) + ca.horzcat(MX.zeros(6, 1), turned)
 
 
 def rope_network(
@@ -153,10 +155,7 @@ def rope_network(
     inner_u = ca.reshape(derived["inner_u"], 3, n_inner)
     order = index.cross_then_inner()
     length = ca.horzcat(length_c, inner_l)[:, order]
-    rope_sum = sparse_dm(index.rope_sum())
-    # the per-rope sums in division order, as the unrolled code and the unstretched length
-    # l0 take them: the stretch l - l0 (about 1e-3 l) cancels consistently
-    rope_length = ca.mtimes(rope_sum, ca.transpose(length))
+    rope_length = rope_sums(length, index)
     if top.capstan:
         u_end_c, rate = friction
         ldot = ca.horzcat(rate, MX.zeros(1, n_inner))[:, order]
@@ -164,7 +163,7 @@ def rope_network(
             index, par, ca.horzcat(u_start_c, inner_u), ca.horzcat(u_end_c, inner_u), ldot,
             drive_rate, mode,
         )  # fmt: skip
-        weighted = ca.mtimes(rope_sum, ca.transpose(coeff * length))
+        weighted = rope_sums(coeff * length, index)
     else:
         coeff, weighted = None, rope_length
     if mode == "elastic":
