@@ -51,14 +51,15 @@ JOINT_IN = {
 RATES = Pack(("cwc", 2), ("cvc", 2), ("cwl", 2), ("cvl", 2))
 #: axis of the node each entry of :data:`RATES` belongs to
 RATE_AXIS = {"cwc": 0, "cvc": 0, "cwl": 1, "cvl": 1}
-#: what the later passes take about a joint: its geometry (at the mount the two rotations,
-#: column major, and the offset in m; after it cos and sin of the two angles and the
-#: parent link's length in m), the end link's orientation in the start link's frame
-#: (``rel``, column major, for the ropes) and :data:`RATES`
-JOINT = {
-    True: Pack(("rjc", 9), ("rjl", 9), ("offset", 3), ("rel", 9), *RATES.fields),
-    False: Pack(("cs", 4), ("length", 1), ("rel", 9), *RATES.fields),
+#: a joint's geometry: at the mount its two rotations (column major) and its offset (m),
+#: after it cos and sin of its two angles and the parent link's length (m)
+GEOMETRY = {
+    True: Pack(("rjc", 9), ("rjl", 9), ("offset", 3)),
+    False: Pack(("cs", 4), ("length", 1)),
 }
+#: what the later passes take about a joint: its :data:`GEOMETRY` (the first rows) and
+#: :data:`RATES`
+JOINT = {mount: Pack(*GEOMETRY[mount].fields, *RATES.fields) for mount in (True, False)}
 ARTICULATED = Pack(("ia", 27), ("pn", 3), ("pf", 3))
 PROJECTION = Pack(
     ("ua_c", 3), ("ub_c", 3), ("dd_c", 1), ("uu_c", 1),
@@ -94,16 +95,28 @@ def _with_axis(v: SX, axis: int) -> SX:
     return ca.vertcat(*entries)
 
 
+def geometry_of(mount: bool, g: dict[str, SX]) -> tuple[SX, SX, SX]:
+    """The two rotations (cross in parent, link in cross) and the offset (m) of a joint
+    from the blocks ``g`` of its :data:`GEOMETRY`, with their zeros and ones as constants
+    after the mount."""
+    if mount:
+        return mat3(g["rjc"]), mat3(g["rjl"]), g["offset"]
+    cs = g["cs"]
+    rjc, rjl = sp.rot_axis(0, cs[0], cs[1]), sp.rot_axis(1, cs[2], cs[3])
+    return rjc, rjl, ca.vertcat(0, 0, g["length"])
+
+
+def joint_geometry(mount: bool) -> tuple[SX, SX, SX, SX]:
+    """A symbolic :data:`GEOMETRY` column, the joint's two rotations and its offset (m)."""
+    column, g = GEOMETRY[mount].sym("geometry")
+    return (column, *geometry_of(mount, g))
+
+
 def joint_data(mount: bool, with_rates: bool = True) -> tuple[SX, JointData]:
     """A symbolic :data:`JOINT` column and what it holds (``with_rates=False``: the
     velocity products as zeros, for unit-acceleration passes)."""
     column, j = JOINT[mount].sym("joint")
-    if mount:
-        rjc, rjl, offset = mat3(j["rjc"]), mat3(j["rjl"]), j["offset"]
-    else:
-        cs = j["cs"]
-        rjc, rjl = sp.rot_axis(0, cs[0], cs[1]), sp.rot_axis(1, cs[2], cs[3])
-        offset = ca.vertcat(0, 0, j["length"])
+    rjc, rjl, offset = geometry_of(mount, j)
     rates = {
         name: _with_axis(j[name], RATE_AXIS[name]) if with_rates else ZERO3
         for name, _ in RATES.fields
@@ -171,7 +184,6 @@ def outward_kernel(relative: bool, mount: bool) -> ca.Function:
     }  # fmt: skip
     joint = {
         **geometry,
-        "rel": flat3(ca.mtimes(rjc, rjl)),
         **{name: _without_axis(v, RATE_AXIS[name]) for name, v in products.items()},
     }
     return ca.Function(

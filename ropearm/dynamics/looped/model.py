@@ -188,9 +188,8 @@ class LoopedModel:
         self._outward(X, rw0, fixed)
         ropes_mode = "tension" if top.variant == "rigid" else "elastic"
         self.ropes = rope_network(
-            top, self.index, par, D,
-            {"rel": self.joint_rel, "offset": self.offsets},
-            self.twists, U["drive"], U["drive_rate"], ropes_mode,
+            top, self.index, par, D, self.joint_geometry, self.twists, U["drive"],
+            U["drive_rate"], ropes_mode,
         )  # fmt: skip
         self.tip_origin = ca.vertcat(0, 0, par["links.length"][n - 1]) + par["tip.offset"]
         self.wrenches = self.ropes.wrenches + self._external(U)
@@ -236,8 +235,10 @@ class LoopedModel:
         self.w = ca.horzcat(X["angular_velocity"], links[12:15, :])
         self.v = ca.horzcat(X["linear_velocity"], links[15:18, :])
         self.twists = ca.horzcat(MX.zeros(6, 1), links[18:24, :]) if top.capstan else None
-        (a, b), (c, d) = (ck.JOINT[mount].offsets["rel"] for mount in (True, False))
-        self.joint_rel = ca.horzcat(self.joints["mount"][a:b, :], self.joints["chain"][c:d, :])
+        self.joint_geometry = {
+            kind: self.joints[kind][0 : ck.GEOMETRY[kind == "mount"].size, :]
+            for kind in ("mount", "chain")
+        }
 
     def _external(self, U: dict) -> MX:
         n = self.top.n_links

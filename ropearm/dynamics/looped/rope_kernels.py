@@ -19,24 +19,25 @@ from ..ropes import (
     unstretched_length,
 )
 from ..spatial import force_to_child
+from .chain_kernels import joint_geometry
 from .packing import Pack, mat3
 
 SX = ca.SX
 
 
-def division_kernel(with_rate: bool, ropes: int = 1) -> ca.Function:
+def division_kernel(with_rate: bool, ropes: int = 1, mount: bool = False) -> ca.Function:
     """Length (m), unit vector (start body frame) and reach (the end point from the end
-    body's origin, start body frame, m) of ``ropes`` divisions across one joint whose end
-    body has orientation ``rel`` (column major) and origin ``offset`` (m) in the start
-    body's frame, from the points ``loc0`` (3 x ropes, start body frame, m) to ``loc1`` (end
-    body frame); with ``with_rate`` (capstan friction) also their unit vectors in the end
-    body's frame and their length rates (m/s) from the two bodies' angular and linear
-    velocities relative to the platform (``twist0``, ``twist1``: w then v, body frames). The
-    joint's pose is read once for all ``ropes``."""
-    rel, offset = SX.sym("rel", 9), SX.sym("offset", 3)
+    body's origin, start body frame, m) of ``ropes`` divisions across one joint (the mount
+    joint or one after it) of geometry ``geometry`` (:data:`~.chain_kernels.GEOMETRY`),
+    from the points ``loc0`` (3 x ropes, start body frame, m) to ``loc1`` (end body frame);
+    with ``with_rate`` (capstan friction) also their unit vectors in the end body's frame
+    and their length rates (m/s) from the two bodies' angular and linear velocities
+    relative to the platform (``twist0``, ``twist1``: w then v, body frames). The joint's
+    pose is read once for all ``ropes``."""
+    geometry, rjc, rjl, offset = joint_geometry(mount)
     loc0, loc1 = SX.sym("loc0", 3, ropes), SX.sym("loc1", 3, ropes)
     twist0, twist1 = SX.sym("twist0", 6), SX.sym("twist1", 6)
-    rot = mat3(rel)
+    rot = ca.mtimes(rjc, rjl)
     lengths, starts, reaches, ends, rates = [], [], [], [], []
     for k in range(ropes):
         reach = ca.mtimes(rot, loc1[:, k])
@@ -52,12 +53,13 @@ def division_kernel(with_rate: bool, ropes: int = 1) -> ca.Function:
             v0 = twist0[3:6] + ca.cross(twist0[0:3], loc0[:, k])
             v1 = twist1[3:6] + ca.cross(twist1[0:3], loc1[:, k])
             rates.append(ca.dot(u_end, v1) - ca.dot(u_start, v0))
-    inputs = [rel, offset, loc0, loc1]
+    inputs = [geometry, loc0, loc1]
     outputs = [ca.horzcat(*lengths), ca.horzcat(*starts), ca.horzcat(*reaches)]
     if with_rate:
         inputs += [twist0, twist1]
         outputs += [ca.horzcat(*ends), ca.horzcat(*rates)]
-    return ca.Function(f"ropearm_k_division_{ropes}", inputs, outputs)
+    name = f"ropearm_k_division_{ropes}{'_mount' if mount else ''}"
+    return ca.Function(name, inputs, outputs)
 
 
 def straight_length_kernel() -> ca.Function:
@@ -99,12 +101,15 @@ def wrench_kernel(ropes: int = 1) -> ca.Function:
     )
 
 
-def turn_kernel() -> ca.Function:
-    """A wrench (moment, force) from the start body's frame of a joint into its end body's,
-    whose orientation in the start body's frame is ``rel`` (column major)."""
-    rel, wrench = SX.sym("rel", 9), SX.sym("wrench", 6)
-    turned = force_to_child(wrench[0:3], wrench[3:6], mat3(rel))
-    return ca.Function("ropearm_k_turn", [rel, wrench], [ca.vertcat(*turned)])
+def turn_kernel(mount: bool = False) -> ca.Function:
+    """A wrench (moment, force) from the start body's frame of a joint (the mount joint or
+    one after it) of geometry ``geometry`` (:data:`~.chain_kernels.GEOMETRY`) into its end
+    body's frame."""
+    geometry, rjc, rjl, _offset = joint_geometry(mount)
+    wrench = SX.sym("wrench", 6)
+    turned = force_to_child(wrench[0:3], wrench[3:6], ca.mtimes(rjc, rjl))
+    name = f"ropearm_k_turn{'_mount' if mount else ''}"
+    return ca.Function(name, [geometry, wrench], [ca.vertcat(*turned)])
 
 
 def angle_kernel() -> ca.Function:

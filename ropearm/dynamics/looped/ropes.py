@@ -95,33 +95,80 @@ def capstan_coefficients(
     return _scan(product_scan_kernel(), 1.0, [factor_in, MX(firsts)])
 
 
+@dataclass
+class CrossPart:
+    """The divisions across the mount joint, or across the joints after it: a contiguous
+    run of chunks in the order of ``index.cross``, and what their kernel gave (one column
+    per division)."""
+
+    mount: bool
+    chunks: range
+    divisions: slice  # their columns among the cross divisions
+    joints: list[int]  # the joint of every chunk
+    outputs: list[MX]  # length, unit vector, reach (and u_end, length rate)
+
+
 def _cross_divisions(
     top: Topology, index: RopeIndex, joints: dict, twists: MX | None, loc0: MX, loc1: MX
-) -> list[MX]:
+) -> list[CrossPart]:
     """Length, unit vector (start body frame), reach and, with capstan friction, unit vector
     in the end body's frame and length rate of every division across a joint
     (:func:`~.rope_kernels.division_kernel`), in the order of ``index.cross``: one kernel
     call per chunk of ``index.chunk`` divisions at one joint, which reads the joint's pose
-    once."""
+    once; the chunks at the mount joint (the first ones) with the mount's kernel. The
+    two parts stay apart (no copy into one array) until a consumer needs them together."""
     joint_of = index.chunk_joints()
-    args = [joints["rel"][:, joint_of], joints["offset"][:, joint_of], loc0, loc1]
-    if top.capstan:
-        args += [twists[:, joint_of], twists[:, [j + 1 for j in joint_of]]]
-    return division_kernel(top.capstan, index.chunk).map(len(joint_of))(*args)
+    at_mount = joint_of.count(0)
+    parts = []
+    for mount, chunks in ((True, range(at_mount)), (False, range(at_mount, len(joint_of)))):
+        if not chunks:
+            continue
+        joint = [joint_of[c] for c in chunks]
+        geometry = joints["mount"] if mount else joints["chain"][:, [j - 1 for j in joint]]
+        cols = slice(chunks.start * index.chunk, chunks.stop * index.chunk)
+        args = [geometry, loc0[:, cols], loc1[:, cols]]
+        if top.capstan:
+            args += [twists[:, joint], twists[:, [j + 1 for j in joint]]]
+        outputs = division_kernel(top.capstan, index.chunk, mount).map(len(joint))(*args)
+        parts.append(CrossPart(mount, chunks, cols, joint, list(outputs)))
+    return parts
+
+
+def _joined(parts: list[CrossPart], k: int) -> MX:
+    """Output ``k`` of every cross division, in the order of ``index.cross``."""
+    return ca.horzcat(*[part.outputs[k] for part in parts])
 
 
 def _body_wrenches(
-    index: RopeIndex, n_bodies: int, tension: MX, u_start: MX, reach: MX, loc0: MX, rel: MX
+    index: RopeIndex,
+    n_bodies: int,
+    tension: MX,
+    parts: list[CrossPart],
+    loc0: MX,
+    joints: dict,
 ) -> MX:
     """The rope wrenches (6 x bodies: moment about the body origin, force; body frames)
-    from the tensions (N) of the cross divisions: the pulls of every chunk summed in its
-    kernel, then per joint (segment sums over the joint's chunks) on its start body and on
-    its end body, the latter turned into the end body's frame once (``rel``: 9 x joints).
-    Joint ``j`` starts at body ``j``."""
-    n_chunks, n_joints = len(index.chunk_joints()), n_bodies - 1
-    pulls = wrench_kernel(index.chunk).map(n_chunks)(tension, u_start, reach, loc0)
-    per_joint = segment_sums(pulls, index.chunks_per_joint(n_joints))
-    turned = turn_kernel().map(n_joints)(rel, per_joint[6:12, :])
+    from the tensions (N, 1 x cross divisions) of the cross divisions ``parts``: the pulls
+    of every chunk summed in its kernel, then per joint (segment sums over the joint's
+    chunks) on its start body and on its end body, the latter turned into the end body's
+    frame once (``joints``: the geometry of the mount joint and of the others, as
+    :func:`rope_network` takes it). Joint ``j`` starts at body ``j``."""
+    n_joints = n_bodies - 1
+    counts = index.chunks_per_joint(n_joints)
+    sums = {True: MX.zeros(12, 1), False: MX.zeros(12, n_joints - 1)}  # where no rope crosses
+    for part in parts:
+        _length, u_start, reach, *_ = part.outputs
+        cols = part.divisions
+        pulls = wrench_kernel(index.chunk).map(len(part.chunks))(
+            tension[:, cols], u_start, reach, loc0[:, cols]
+        )
+        sums[part.mount] = segment_sums(pulls, counts[:1] if part.mount else counts[1:])
+    per_joint = ca.horzcat(sums[True], sums[False])
+    end = per_joint[6:12, :]
+    turned = turn_kernel(mount=True)(joints["mount"], end[:, 0])
+    if n_joints > 1:
+        rest = turn_kernel().map(n_joints - 1)(joints["chain"], end[:, 1:])
+        turned = ca.horzcat(turned, rest)
     return ca.horzcat(per_joint[0:6, :], MX.zeros(6, 1)) + ca.horzcat(MX.zeros(6, 1), turned)
 
 
@@ -138,30 +185,27 @@ def rope_network(
 ) -> LoopedRopeForces:
     """Tensions, lengths, energy and body wrenches of all driving ropes.
 
-    ``joints``: ``rel`` (9 x n, orientation of link k in link k-1, column major) and
-    ``offset`` (3 x n, m) by joint; ``twists``: 6 x bodies, every body's angular and linear
-    velocity relative to the platform (body frame; only with capstan friction); ``drive``:
-    l_drive (m, ``elastic``) or the motor tension (N, ``tension``) of every rope,
-    ``drive_rate`` its rate.
+    ``joints``: the :data:`~.chain_kernels.GEOMETRY` of the mount joint (``mount``, a
+    column) and of the joints after it (``chain``, a column per joint); ``twists``: 6 x
+    bodies, every body's angular and linear velocity relative to the platform (body frame;
+    only with capstan friction); ``drive``: l_drive (m, ``elastic``) or the motor tension
+    (N, ``tension``) of every rope, ``drive_rate`` its rate.
     """
     n_cross, n_bodies = len(index.cross), top.n_links + 1
     loc0 = ca.reshape(derived["cross_loc0"], 3, n_cross)
     loc1 = ca.reshape(derived["cross_loc1"], 3, n_cross)
-    length_c, u_start_c, reach_c, *friction = _cross_divisions(
-        top, index, joints, twists, loc0, loc1
-    )
+    parts = _cross_divisions(top, index, joints, twists, loc0, loc1)
     n_inner = len(index.inner)
     inner_l = ca.reshape(derived["inner_length"], 1, n_inner)
     inner_u = ca.reshape(derived["inner_u"], 3, n_inner)
     order = index.cross_then_inner()
-    length = ca.horzcat(length_c, inner_l)[:, order]
+    length = ca.horzcat(_joined(parts, 0), inner_l)[:, order]
     rope_length = rope_sums(length, index)
     if top.capstan:
-        u_end_c, rate = friction
-        ldot = ca.horzcat(rate, MX.zeros(1, n_inner))[:, order]
+        ldot = ca.horzcat(_joined(parts, 4), MX.zeros(1, n_inner))[:, order]
         coeff = capstan_coefficients(
-            index, par, ca.horzcat(u_start_c, inner_u), ca.horzcat(u_end_c, inner_u), ldot,
-            drive_rate, mode,
+            index, par, ca.horzcat(_joined(parts, 1), inner_u),
+            ca.horzcat(_joined(parts, 3), inner_u), ldot, drive_rate, mode,
         )  # fmt: skip
         weighted = rope_sums(coeff * length, index)
     else:
@@ -182,8 +226,7 @@ def rope_network(
         t1_energy = tension_rope_kernel().map(top.n_ropes)(_row(drive), _row(rope_length))
     t1 = t1_energy[0, :]
     tension = t1[:, index.rope_of] if coeff is None else coeff * t1[:, index.rope_of]
-    wrenches = _body_wrenches(index, n_bodies, tension[:, index.cross], u_start_c, reach_c,
-                              loc0, joints["rel"])  # fmt: skip
+    wrenches = _body_wrenches(index, n_bodies, tension[:, index.cross], parts, loc0, joints)
     return LoopedRopeForces(
         tensions=ca.transpose(tension),
         lengths=rope_length,
