@@ -1,18 +1,21 @@
 """Scale benchmark (issue 15): how build time, generated code and step cost grow with the arm.
 
 Run: ``python benchmarks/bench_scale.py [--sizes 2x3,5x6,10x6,10x12,20x6] [--variant elastic]
-[--codegen auto|unrolled|looped] [--rounds 5] [--reference 5x6] [--json PATH]``.
+[--codegen auto|unrolled|looped] [--rounds 10] [--reference 5x6] [--json PATH]``.
 
 For every ``G x n`` arm (``ropearm.model.presets.rope_arm(n_groups=G, links_per_group=n)``):
 the code generation mode, the cold build in a fresh cache (graph, C generation, compile;
 wall seconds), the size of the generated C and of the library, the RHS in a C loop
-(``repeat_ode``), the RK4 step from runs with little output (the difference of a run and one
-twice as long, so the per-call setup cancels) and the step per (DOF + rope divisions), the
-figure issue 15 wants constant, with its ratio to the reference arm's.
+(``repeat_ode``), the RK4 step from runs with little output (a long run less a run of one
+step, so the per-call setup cancels) and the step per (DOF + rope divisions), the figure
+issue 15 wants constant, with its ratio to the reference arm's.
 
 The arms are built first, then measured round-robin (``--rounds``), and every figure is
 from the least times over all rounds: on a shared machine noise only adds time, and a
-difference of two noisy medians can even order the arms wrongly. The step ratio is also
+difference of two noisy medians can even order the arms wrongly. The setup (1-6 ms, about
+a tenth of a long run) is taken from a run of one step, short enough to repeat often; a
+difference of two long runs of different lengths doubles the noise instead, and gave steps
+shorter than four right-hand sides on this machine. The step ratio is also
 taken within each round and its range printed, the spread of the machine. The RHS per
 element over the reference arm's is printed too: it has no per-call setup to cancel.
 Prints the machine.
@@ -73,9 +76,9 @@ def build_size(groups: int, links: int, variant: str, codegen: str) -> dict:
 
 
 def measure_round(arm: dict) -> tuple[float, float, float]:
-    """One round of one built arm: the RHS (s, the least of 5 C loops), and the least of 3
-    runs of ``n`` and of ``2 n`` RK4 steps with little output (s; their difference over
-    ``n`` is a step without the per-call setup)."""
+    """One round of one built arm: the RHS (s, the least of 5 C loops), the least of 9 runs
+    of one RK4 step (s, the per-call setup) and the least of 3 runs of ``2 n`` steps with
+    little output (s)."""
     import ropearm
     from ropearm.sim.state import example1_state
 
@@ -90,12 +93,12 @@ def measure_round(arm: dict) -> tuple[float, float, float]:
     def run(n_steps: int):
         return lambda: ropearm.simulate(model, x, t_end=n_steps * dt, dt=dt, decimation=n_steps)
 
-    return rhs_s, min_time(run(n), 3), min_time(run(2 * n), 3)
+    return rhs_s, min_time(run(1), 9), min_time(run(2 * n), 3)
 
 
 def _step(times: tuple[float, float, float], arm: dict) -> float:
     """The RK4 step (s) from one ``measure_round`` result of ``arm``."""
-    return (times[2] - times[1]) / arm["steps"]
+    return (times[2] - times[1]) / (2 * arm["steps"] - 1)
 
 
 def measure(arms: list[dict], rounds: int, ref: int) -> None:
@@ -141,7 +144,7 @@ def main() -> None:
         help="generated code (default auto: chosen by size)",
     )
     ap.add_argument(
-        "--rounds", type=int, default=5, help="round-robin measurement rounds (default 5)"
+        "--rounds", type=int, default=10, help="round-robin measurement rounds (default 10)"
     )
     ap.add_argument(
         "--reference", default="5x6", help="the arm the step per element is compared with"

@@ -168,6 +168,28 @@ def test_looped_equals_unrolled_on_the_paper_arm(paper_model, variant, formulati
     assert_same_trajectory(looped, unrolled, 0.1)
 
 
+@pytest.mark.parametrize(("groups", "links"), [(1, 1), (1, 2), (2, 1)])
+def test_looped_equals_unrolled_on_the_shortest_chains(groups, links):
+    """Chains with no joint after the mount (1 x 1), one group (1 x 2: one connecting
+    spring pair, no loop over groups) and one link per group (2 x 1): the loops of no step
+    are left out, the mount joint's kernels carry the chain."""
+    arm = rope_arm(n_groups=groups, links_per_group=links, name=f"arm{groups}x{links}")
+    looped, unrolled = pair(arm, "elastic", None)
+    rng = np.random.default_rng(7)
+    x, u = random_state(looped.topology, rng), random_input(looped, rng)
+    assert_blocks_close(
+        looped.library.ode(x, u, looped.p, looped.d),
+        unrolled.library.ode(x, u, unrolled.p, unrolled.d),
+        what="xdot",
+    )
+    assert_blocks_close(
+        looped.library.outputs(x, u, looped.p, looped.d),
+        unrolled.library.outputs(x, u, unrolled.p, unrolled.d),
+        looped.y_layout,
+        "y",
+    )
+
+
 def test_automatic_choice_and_override():
     small = Topology.of(preset("small"))
     big = Topology.of(rope_arm(n_groups=10, links_per_group=6, name="arm"))

@@ -62,9 +62,8 @@ def joint_frames(top: Topology, par: dict, straight: bool = False) -> tuple[MX, 
     angles (the mount rotation for joint 1, identity after)."""
     n = top.n_links
     lengths = par["links.length"]
-    offsets = ca.horzcat(
-        par["mount.position"], ca.vertcat(MX.zeros(2, n - 1), ca.transpose(lengths[0 : n - 1]))
-    )
+    after = [ca.vertcat(MX.zeros(2, n - 1), ca.reshape(lengths[0 : n - 1], 1, n - 1))]
+    offsets = ca.horzcat(par["mount.position"], *(after if n > 1 else []))
     mount = flat3(ca.transpose(ca.reshape(par["mount.rotation"], 3, 3)))
     fixed = ca.horzcat(mount, ca.repmat(MX(np.eye(3).reshape(9, 1)), 1, n - 1))
     return offsets, fixed
@@ -86,7 +85,11 @@ def derived_function(top: Topology, index: RopeIndex) -> ca.Function:
     com = ca.reshape(par["links.com"], 3, n)
     icom = ca.reshape(par["links.inertia"], 6, n)
     mass = ca.transpose(par["links.mass"])
-    links = _body_kernel().map(n - 1)(mass[:, : n - 1], com[:, : n - 1], icom[:, : n - 1])
+    links = (
+        _body_kernel().map(n - 1)(mass[:, : n - 1], com[:, : n - 1], icom[:, : n - 1])
+        if n > 1
+        else MX(INERTIA, 0)  # the one link carries the tip
+    )
     tip_origin = ca.vertcat(0, 0, par["links.length"][n - 1]) + par["tip.offset"]
     tip_link = _tip_link_kernel()(
         mass[:, n - 1], com[:, n - 1], icom[:, n - 1], par["tip.mass"], par["tip.com"],

@@ -111,6 +111,11 @@ def _reversed(m: MX) -> MX:
     return m[:, list(range(m.size2() - 1, -1, -1))]
 
 
+def _column(v: MX, n: int) -> MX:
+    """``v`` as an n x 1 column (a list index of a 1 x 1 block gives a row)."""
+    return ca.reshape(v, n, 1)
+
+
 def _first(arrays: list[MX]) -> list[MX]:
     """The mount joint's column of every per-joint array."""
     return [a[:, 0] for a in arrays]
@@ -258,8 +263,8 @@ class LoopedModel:
         groups = [g for g, _i0, _i1 in pairs]
         dq = ca.mtimes(sparse_dm(c), self.angles)
         dr = ca.mtimes(sparse_dm(c), self.rates)
-        kc = D["kc"][groups]
-        t = kc * (dq + par["groups.damping"][groups] * dr)
+        kc, damping = (_column(v[groups], len(groups)) for v in (D["kc"], par["groups.damping"]))
+        t = kc * (dq + damping * dr)
         tau = ca.mtimes(sparse_dm(-c.T), t)
         return tau, ca.sum1(0.5 * kc * dq * dq)
 
