@@ -73,6 +73,17 @@ class Latency:
         self._thread.join(timeout=20)
 
 
+def assert_responsive(lat: Latency) -> None:
+    """/healthz answered throughout: 95 % of the answers within 100 ms and none after
+    0.5 s. A blocked event loop (a whole result encoded at once, a job run in the server
+    process) holds every answer for as long as it blocks, which is seconds at these sizes;
+    a shared 2-core machine can hold a single answer just past 100 ms (0.104 s once, in a
+    CI run)."""
+    times = sorted(lat.times)
+    p95 = times[int(0.95 * (len(times) - 1))]
+    assert p95 < 0.1 and times[-1] < 0.5, times[-5:]
+
+
 # ------------------------------------------------------------------ bounded resources
 def test_an_oversized_model_is_refused_before_anything_is_generated(tmp_path):
     cache = tmp_path / "cache"
@@ -105,7 +116,8 @@ def test_an_oversized_model_is_refused_before_anything_is_generated(tmp_path):
 
 def test_a_job_over_its_memory_limit_fails_saying_so_while_the_api_answers(tmp_path):
     """A simulation whose samples need about 1 GB in a job process capped at 600 MB: the
-    job ends as failed with the reason, and /healthz answers within 100 ms throughout."""
+    job ends as failed with the reason, and /healthz answers throughout
+    (:func:`assert_responsive`)."""
     env = {
         "ROPEARM_MAX_JOB_MEMORY_BYTES": str(600 * 2**20),
         "ROPEARM_MAX_OUTPUT_BYTES": str(10**10),
@@ -118,7 +130,7 @@ def test_a_job_over_its_memory_limit_fails_saying_so_while_the_api_answers(tmp_p
         assert job["status"] == "failed"
         assert "memory limit" in job["error"], job["error"]
         assert len(lat.times) > 10 and lat.errors == 0
-        assert max(lat.times) < 0.1, sorted(lat.times)[-5:]
+        assert_responsive(lat)
         assert client.get("/healthz").json()["max_job_memory_bytes"] == 600 * 2**20
 
 
@@ -162,7 +174,7 @@ def test_healthz_stays_fast_while_four_large_json_results_download(tmp_path):
             list(pool.map(download, range(4)))
         assert min(sizes) > 30e6  # each about 40 MB of JSON
         assert lat.errors == 0 and len(lat.times) > 5
-        assert max(lat.times) < 0.1, sorted(lat.times)[-5:]
+        assert_responsive(lat)
         data = client.get(f"/v1/simulations/{jid}/result", params={"decimation": 1000}).json()
         assert len(data["times_s"]) == 11  # the streamed JSON is whole and parses
 
