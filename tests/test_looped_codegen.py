@@ -83,6 +83,32 @@ def assert_blocks_close(a: np.ndarray, b: np.ndarray, layout=None, what: str = "
         assert err <= REL * scale, f"{what} {name}: {err:.3e} > {REL:g} x {scale:.3e}"
 
 
+def assert_same_functions(
+    looped: ropearm.Model, unrolled: ropearm.Model, rng: np.random.Generator, jvp: bool = False
+) -> None:
+    """At a random state and input: the right-hand side and the outputs (and with ``jvp``,
+    where the formulation has one, a Jacobian product) of the two codes within REL."""
+    x, u = random_state(looped.topology, rng), random_input(looped, rng)
+    assert_blocks_close(
+        looped.library.ode(x, u, looped.p, looped.d),
+        unrolled.library.ode(x, u, unrolled.p, unrolled.d),
+        what="xdot",
+    )
+    assert_blocks_close(
+        looped.library.outputs(x, u, looped.p, looped.d),
+        unrolled.library.outputs(x, u, unrolled.p, unrolled.d),
+        looped.y_layout,
+        "y",
+    )
+    if jvp and looped.topology.jacobian:
+        dx = rng.normal(size=x.size)
+        assert_blocks_close(
+            looped.library.jvp(x, u, looped.p, looped.d, dx),
+            unrolled.library.jvp(x, u, unrolled.p, unrolled.d, dx),
+            what="J dx",
+        )
+
+
 @pytest.mark.parametrize(("variant", "formulation"), VARIANTS)
 def test_looped_equals_unrolled_on_the_small_arm(variant, formulation):
     looped, unrolled = pair(small_description(), variant, formulation)
@@ -90,23 +116,7 @@ def test_looped_equals_unrolled_on_the_small_arm(variant, formulation):
     assert looped.built.key != unrolled.built.key
     rng = np.random.default_rng(15)
     for _ in range(3):
-        x = random_state(looped.topology, rng)
-        u = random_input(looped, rng)
-        xdot = unrolled.library.ode(x, u, unrolled.p, unrolled.d)
-        assert_blocks_close(looped.library.ode(x, u, looped.p, looped.d), xdot, what="xdot")
-        assert_blocks_close(
-            looped.library.outputs(x, u, looped.p, looped.d),
-            unrolled.library.outputs(x, u, unrolled.p, unrolled.d),
-            looped.y_layout,
-            "y",
-        )
-        if looped.topology.jacobian:
-            dx = rng.normal(size=x.size)
-            assert_blocks_close(
-                looped.library.jvp(x, u, looped.p, looped.d, dx),
-                unrolled.library.jvp(x, u, unrolled.p, unrolled.d, dx),
-                what="J dx",
-            )
+        assert_same_functions(looped, unrolled, rng, jvp=True)
 
 
 def _trajectory(model: ropearm.Model, t_end: float, dt: float, x0=None):
@@ -152,19 +162,7 @@ def test_looped_equals_unrolled_on_the_paper_arm(paper_model, variant, formulati
     """The paper preset (unrolled by default): right-hand side, outputs and 0.1 s of
     Numerical Example 1 (elastic) or of the rigid arm (Example 2's variant)."""
     looped, unrolled = pair(preset("paper"), variant, formulation)
-    rng = np.random.default_rng(30)
-    x, u = random_state(looped.topology, rng), random_input(looped, rng)
-    assert_blocks_close(
-        looped.library.ode(x, u, looped.p, looped.d),
-        unrolled.library.ode(x, u, unrolled.p, unrolled.d),
-        what="xdot",
-    )
-    assert_blocks_close(
-        looped.library.outputs(x, u, looped.p, looped.d),
-        unrolled.library.outputs(x, u, unrolled.p, unrolled.d),
-        looped.y_layout,
-        "y",
-    )
+    assert_same_functions(looped, unrolled, np.random.default_rng(30))
     assert_same_trajectory(looped, unrolled, 0.1)
 
 
@@ -175,19 +173,7 @@ def test_looped_equals_unrolled_on_the_shortest_chains(groups, links):
     are left out, the mount joint's kernels carry the chain."""
     arm = rope_arm(n_groups=groups, links_per_group=links, name=f"arm{groups}x{links}")
     looped, unrolled = pair(arm, "elastic", None)
-    rng = np.random.default_rng(7)
-    x, u = random_state(looped.topology, rng), random_input(looped, rng)
-    assert_blocks_close(
-        looped.library.ode(x, u, looped.p, looped.d),
-        unrolled.library.ode(x, u, unrolled.p, unrolled.d),
-        what="xdot",
-    )
-    assert_blocks_close(
-        looped.library.outputs(x, u, looped.p, looped.d),
-        unrolled.library.outputs(x, u, unrolled.p, unrolled.d),
-        looped.y_layout,
-        "y",
-    )
+    assert_same_functions(looped, unrolled, np.random.default_rng(7))
 
 
 def test_automatic_choice_and_override():

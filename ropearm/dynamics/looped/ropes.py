@@ -104,7 +104,6 @@ class CrossPart:
     mount: bool
     chunks: range
     divisions: slice  # their columns among the cross divisions
-    joints: list[int]  # the joint of every chunk
     outputs: list[MX]  # length, unit vector, reach (and u_end, length rate)
 
 
@@ -130,7 +129,7 @@ def _cross_divisions(
         if top.capstan:
             args += [twists[:, joint], twists[:, [j + 1 for j in joint]]]
         outputs = division_kernel(top.capstan, index.chunk, mount).map(len(joint))(*args)
-        parts.append(CrossPart(mount, chunks, cols, joint, list(outputs)))
+        parts.append(CrossPart(mount, chunks, cols, list(outputs)))
     return parts
 
 
