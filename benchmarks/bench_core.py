@@ -110,12 +110,19 @@ START = (
 )
 
 
-def bench_builds() -> dict:
+def bench_builds(cold_runs: int = 3) -> dict:
+    """Cold builds of the paper preset, each a new process in a fresh cache (s; median, least
+    and largest of ``cold_runs``), and starts of a new process with the cache warm."""
+    colds = []
+    for _ in range(cold_runs):
+        with tempfile.TemporaryDirectory() as tmp:
+            env = dict(os.environ, ROPEARM_CACHE_DIR=tmp)
+            t0 = time.perf_counter()
+            subprocess.run([sys.executable, "-c", START], env=env, check=True, capture_output=True)
+            colds.append(time.perf_counter() - t0)
     with tempfile.TemporaryDirectory() as tmp:
         env = dict(os.environ, ROPEARM_CACHE_DIR=tmp)
-        t0 = time.perf_counter()
         subprocess.run([sys.executable, "-c", START], env=env, check=True, capture_output=True)
-        cold = time.perf_counter() - t0
         starts, procs = [], []
         for _ in range(5):
             t0 = time.perf_counter()
@@ -125,7 +132,9 @@ def bench_builds() -> dict:
             procs.append(time.perf_counter() - t0)
             starts.append(float(out.strip()))
     return {
-        "cold_build_s": cold,
+        "cold_build_s": statistics.median(colds),
+        "cold_build_min_s": min(colds),
+        "cold_build_max_s": max(colds),
         "cached_start_s": statistics.median(starts),
         "cached_start_process_s": statistics.median(procs),
     }
@@ -145,7 +154,9 @@ LABELS = {
     "max_rel_err_linear_momentum": "Example 1, relative drift of the linear momentum",
     "max_rel_err_angular_momentum": "Example 1, relative drift of the angular momentum",
     "max_rel_err_energy": "Example 1, relative drift of the energy",
-    "cold_build_s": "cold build in a fresh cache (subprocess), s",
+    "cold_build_s": "cold build in a fresh cache (new process), median of 3, s",
+    "cold_build_min_s": "the least of those cold builds, s",
+    "cold_build_max_s": "the largest of those cold builds, s",
     "cached_start_s": "import + load the compiled paper model, warm cache, s",
     "cached_start_process_s": "the same as a whole new process, s",
 }

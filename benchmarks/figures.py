@@ -194,10 +194,12 @@ ROWS = [
         "<= 0.5 s (paper: ~1000 s)",
     ),
     Row(
-        "cold build (graph, C generation, compile)",
+        "cold build of the paper preset (graph, C generation, compile): median (range) of 3",
         "bench_core",
-        lambda f: f"{_g(f['cold_build_s'])} s",
-        "<= 60 s",
+        lambda f: (
+            f"{_g(f['cold_build_s'])} s ({_g(f['cold_build_min_s'])}-{_g(f['cold_build_max_s'])} s)"
+        ),
+        "<= 5 s (issue 15)",
     ),
     Row(
         "cached start (import + load the compiled paper model)",

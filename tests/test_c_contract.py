@@ -210,3 +210,57 @@ def test_one_flag_set_per_kind_of_source(small_model, tmp_path):
         assert "-fvisibility=hidden" in cmd and "-DX=1" in cmd and f"-I{tmp_path}" in cmd
     with pytest.raises(ValueError):
         Job(tmp_path / "a.c", tmp_path / "a.o", "other").command("cc")
+
+
+def _recording_popen(monkeypatch) -> list:
+    """Record every compiler process compile_objects starts: (source name, how many of the
+    ones started before are still running)."""
+    from ropearm.codegen import compile as compile_mod
+
+    started, log = [], []
+    real = subprocess.Popen
+
+    def popen(cmd, *args, **kwargs):
+        log.append(
+            (cmd[cmd.index("-c") + 1].rsplit("/", 1)[-1], sum(p.poll() is None for p in started))
+        )
+        proc = real(cmd, *args, **kwargs)
+        started.append(proc)
+        return proc
+
+    monkeypatch.setattr(compile_mod.subprocess, "Popen", popen)
+    return log
+
+
+def test_compiles_run_one_per_processor_the_largest_first(tmp_path, monkeypatch):
+    """The build never runs more compilers than it may use processors, and starts the one
+    expected to take longest first (longest processing time first)."""
+    from ropearm.codegen import compile as compile_mod
+
+    log = _recording_popen(monkeypatch)
+    monkeypatch.setattr(compile_mod, "parallel_compiles", lambda: 2)
+    costs = {"a": 1.0, "b": 5.0, "c": 3.0, "d": 0.0, "e": 4.0}
+    jobs = []
+    for name, cost in costs.items():
+        (tmp_path / f"{name}.c").write_text(f"double {name}(double x) {{ return x * {cost}; }}\n")
+        jobs.append(Job(tmp_path / f"{name}.c", tmp_path / f"{name}.o", "handwritten", cost=cost))
+    objects = compile_mod.compile_objects(jobs)
+    assert objects == [job.obj for job in jobs] and all(o.is_file() for o in objects)
+    assert [name for name, _ in log] == ["b.c", "e.c", "c.c", "a.c", "d.c"]
+    assert max(running for _, running in log) <= 1  # one other compiler at most beside it
+
+
+def test_a_failing_compile_names_its_file_and_starts_no_other(tmp_path, monkeypatch):
+    from ropearm.codegen import compile as compile_mod
+
+    log = _recording_popen(monkeypatch)
+    monkeypatch.setattr(compile_mod, "parallel_compiles", lambda: 1)
+    (tmp_path / "bad.c").write_text("int broken( {\n")
+    (tmp_path / "good.c").write_text("int fine(void) { return 1; }\n")
+    jobs = [
+        Job(tmp_path / "good.c", tmp_path / "good.o", "handwritten", cost=1.0),
+        Job(tmp_path / "bad.c", tmp_path / "bad.o", "handwritten", cost=2.0),
+    ]
+    with pytest.raises(RuntimeError, match=r"compiling bad\.c failed:\n.*error"):
+        compile_mod.compile_objects(jobs)
+    assert [name for name, _ in log] == ["bad.c"] and not (tmp_path / "good.o").exists()

@@ -190,12 +190,15 @@ def test_automatic_choice_and_override():
 
 def test_each_mode_compiles_with_its_flag_set():
     """Looped code (kernels in loops) compiles with the vectorizing flag set, unrolled code
-    (straight lines) at -O1 with CasADi's helpers inlined; the RHS agreement above is
-    measured on these builds."""
+    (straight lines) at -O1 with CasADi's helpers inlined, and its derived parameters (run
+    once per parameter set) at -O0; the RHS agreement above is measured on these builds."""
     for mode, kind in (("looped", "generated-looped"), ("unrolled", "generated")):
         meta = ropearm.Model(small_description(), codegen=mode).built.meta
         assert meta["generated_kind"] == kind
         assert meta["cflags"][kind] == list(FLAGS[kind])
+        setup = "generated-setup" if mode == "unrolled" else kind
+        assert meta["generated_kinds"] == {n: kind for n in meta["generated"]} | {"derived": setup}
+    assert "-O0" in FLAGS["generated-setup"]
     assert "-fvect-cost-model=dynamic" in FLAGS["generated-looped"]
 
 

@@ -100,6 +100,7 @@ def generate_sources(top: Topology, out_dir: Path) -> dict:
         "generated": list(funcs),
         "codegen": top.codegen,
         "generated_kind": generated_kind(top.codegen),
+        "generated_kinds": {n: generated_kind(top.codegen, n) for n in funcs},
         "sizes": {
             "nx": top.nx,
             "nu": sm.u_layout.size,
@@ -116,8 +117,11 @@ def _compile(out_dir: Path, meta: dict, progress: Progress) -> float:
     generated = meta["generated"]
     for name in LOOP_FILES:
         shutil.copy(CSRC / name, out_dir / name)
-    kind = meta["generated_kind"]
-    jobs = [Job(out_dir / f"ropearm_{n}.c", out_dir / f"ropearm_{n}.o", kind) for n in generated]
+    kinds, cost = meta["generated_kinds"], meta["instructions"]
+    jobs = [
+        Job(out_dir / f"ropearm_{n}.c", out_dir / f"ropearm_{n}.o", kinds[n], cost=cost[n])
+        for n in generated
+    ]
     loop = Job(
         out_dir / "ropearm_loop.c",
         out_dir / "ropearm_loop.o",

@@ -7,7 +7,15 @@ Three kinds of source, one flag set each, the same in both builds:
   5-7 % at run time for more of it; with ``-finline-small-functions``, because at ``-O1``
   gcc leaves CasADi's helpers such as ``casadi_sq`` out of line, and every call makes the
   caller save its live floating-point registers: inlined, the paper preset's RHS is 17-19 %
-  faster for the same compile time and the same bits);
+  faster for the same compile time and the same bits; without the dominator optimisations
+  (jump threading over CasADi's null tests of every input read), points-to analysis and
+  dead-store elimination, none of which finds work in code that CasADi has already
+  simplified: the paper preset's ``ropearm_ode`` compiles in 0.74 x the time, and its RHS
+  is as fast, 0.97-0.99 x in two paired runs of 30-40 rounds, the same bits);
+- ``generated-setup``: the unrolled graph's ``ropearm_derived``, run once per parameter
+  set (``-O0``: the same bits, since neither level contracts or reorders floating-point
+  operations, and a compile short enough to run beside the others while the right-hand
+  side's, the longest, decides when the build ends);
 - ``generated-looped``: the generated code of a looped graph, small kernels run in loops,
   with the gathers, copies and element-wise loops between them (``-O2`` with the dynamic
   vectorizer cost model: those loops vectorize under run-time alias checks, 11 % off the
@@ -17,12 +25,14 @@ Three kinds of source, one flag set each, the same in both builds:
 All are position independent with hidden symbols (``-fvisibility=hidden``): what a shared
 object exports is declared in the sources (``RA_LOOP_API`` in ``csrc/ropearm_loop.h`` when
 the library build defines ``RA_LOOP_EXPORT``; the FMI headers' ``FMI2_Export`` /
-``FMI3_Export``). Sources compile in parallel; the shared object links against libm only.
+``FMI3_Export``). Sources compile in parallel, as many at once as there are processors and
+the largest first; the shared object links against libm only.
 """
 
 from __future__ import annotations
 
 import contextlib
+import os
 import subprocess
 import tempfile
 import time
@@ -35,7 +45,16 @@ from .cache import compiler
 _COMMON = ("-fPIC", "-fvisibility=hidden", "-fno-math-errno", "-fno-trapping-math")
 #: compiler flags by kind of source
 FLAGS: dict[str, tuple[str, ...]] = {
-    "generated": ("-O1", "-finline-small-functions", *_COMMON),
+    "generated": (
+        "-O1",
+        "-finline-small-functions",
+        "-fno-tree-dominator-opts",
+        "-fno-tree-pta",
+        "-fno-dse",
+        "-fno-tree-dse",
+        *_COMMON,
+    ),
+    "generated-setup": ("-O0", *_COMMON),
     "generated-looped": ("-O2", "-fvect-cost-model=dynamic", *_COMMON),
     "handwritten": ("-O2", *_COMMON),
 }
@@ -55,6 +74,7 @@ class Job:
     kind: str
     defines: tuple[str, ...] = ()
     include_dirs: tuple[Path, ...] = ()
+    cost: float = 0.0  # expected compile effort, any unit (the largest start first)
 
     def command(self, cc: str) -> list[str]:
         """The compiler command line of this job."""
@@ -72,12 +92,15 @@ class Job:
         ]
 
 
-def generated_kind(codegen: str) -> str:
-    """The kind of source of the generated code of a ``codegen`` mode (``unrolled`` or
-    ``looped``, :attr:`~ropearm.dynamics.topology.Topology.codegen`)."""
+def generated_kind(codegen: str, function: str = "ode") -> str:
+    """The kind of source of the generated ``function`` (``derived``, ``ode``, ``outputs``,
+    ``ode_jvp``) of a ``codegen`` mode (``unrolled`` or ``looped``,
+    :attr:`~ropearm.dynamics.topology.Topology.codegen`)."""
     if codegen not in ("unrolled", "looped"):
         raise ValueError(f"codegen must be 'unrolled' or 'looped', got {codegen!r}")
-    return "generated-looped" if codegen == "looped" else "generated"
+    if codegen == "looped":
+        return "generated-looped"
+    return "generated-setup" if function == "derived" else "generated"
 
 
 def key_flags() -> list[str]:
@@ -86,35 +109,58 @@ def key_flags() -> list[str]:
     return [*tagged, *(f"link:{f}" for f in (*LINK_FLAGS, *LIBS))]
 
 
+def parallel_compiles() -> int:
+    """How many compilers run at once: the processors this process may run on."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except (AttributeError, OSError):  # not Linux
+        return max(1, os.cpu_count() or 1)
+
+
 def compile_objects(
     jobs: Sequence[Job],
     progress: Progress | None = None,
     stage: str = "compile",
     expected_s: float = 2.0,
 ) -> list[Path]:
-    """Compile every job at once (one compiler process each); returns the objects.
+    """Compile every job (one compiler process each); returns the objects in the order of
+    ``jobs``.
 
-    ``progress(stage, fraction)`` is called every 0.1 s with the elapsed time over
-    ``expected_s`` (s), capped at 0.95. A failing compile raises RuntimeError with the end of
-    the compiler's messages, after every other job has finished.
+    At most :func:`parallel_compiles` compilers run at once, the jobs of the largest
+    ``cost`` first (longest processing time first): the longest compile starts at once with
+    a processor of its own, and the others fill the rest, so the build ends when the
+    longest compile does whenever the rest fit beside it. ``progress(stage, fraction)`` is
+    called every 0.1 s with the elapsed time over ``expected_s`` (s), capped at 0.95. A
+    failing compile raises RuntimeError with the end of the compiler's messages once the
+    running compiles have finished (no other one starts after it).
     """
     cc = compiler()
-    t0 = time.perf_counter()
+    t0 = last_report = time.perf_counter()
+    pending = sorted(jobs, key=lambda job: -job.cost)
+    limit = parallel_compiles()
+    failed: tuple[Job, str] | None = None
     with contextlib.ExitStack() as stack:
-        running = []
-        for job in jobs:
-            # messages to a file, not a pipe: a chatty compiler cannot block on a full pipe
-            err = stack.enter_context(tempfile.TemporaryFile(mode="w+"))
-            proc = stack.enter_context(subprocess.Popen(job.command(cc), stderr=err, text=True))
-            running.append((job, proc, err))
-        while any(p.poll() is None for _, p, _ in running):
-            if progress is not None:
-                progress(stage, min(0.95, (time.perf_counter() - t0) / expected_s))
-            time.sleep(0.1)
-        for job, p, err in running:
-            if p.returncode != 0:
-                err.seek(0)
-                raise RuntimeError(f"compiling {job.source.name} failed:\n{err.read()[-4000:]}")
+        running: list[tuple[Job, subprocess.Popen, object]] = []
+        while running or (pending and failed is None):
+            while pending and failed is None and len(running) < limit:
+                job = pending.pop(0)
+                # messages to a file, not a pipe: a chatty compiler cannot block on a full pipe
+                err = stack.enter_context(tempfile.TemporaryFile(mode="w+"))
+                proc = stack.enter_context(subprocess.Popen(job.command(cc), stderr=err, text=True))
+                running.append((job, proc, err))
+            time.sleep(0.02)
+            for entry in [r for r in running if r[1].poll() is not None]:
+                running.remove(entry)
+                job, proc, err = entry
+                if proc.returncode != 0 and failed is None:
+                    err.seek(0)
+                    failed = (job, err.read()[-4000:])
+            now = time.perf_counter()
+            if progress is not None and now - last_report >= 0.1:
+                last_report = now
+                progress(stage, min(0.95, (now - t0) / expected_s))
+    if failed is not None:
+        raise RuntimeError(f"compiling {failed[0].source.name} failed:\n{failed[1]}")
     return [job.obj for job in jobs]
 
 

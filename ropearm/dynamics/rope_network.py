@@ -2,9 +2,10 @@
 
 Division j of a rope (from point j-1 to point j) is expressed in the frame of its start body,
 so a division inside one body is a parameter-only (derived) constant, and a division across a
-joint needs only the joint's relative pose, never world coordinates. Its pull on the end body
-is summed over the ropes through the joint in the start body's frame too, and the sum turned
-into the end body's frame once per joint. Two tension modes:
+joint needs only the joint's relative pose, never world coordinates. Its pulls on the two
+bodies are summed over the ropes through the joint in the start body's frame, and the pull on
+the end body follows from the sum on the start body, turned into the end body's frame once per
+joint. Two tension modes:
 
 * ``elastic``: the paper's chain-of-springs law or Hooke's law, with the motor reel-in length
   as input (sliding speed towards the motor ``l_drive_rate + sum_(i<=j) dl_i/dt``);
@@ -47,16 +48,13 @@ class RopePath:
     """The divisions of one rope at one state, division j from point j-1 to point j.
 
     ``u_start[j-1]``/``u_end[j-1]``: unit vector of division j in the frame of its start and
-    end body; ``reach[j-1]``: its end point from the end body's origin, in the start body's
-    frame (m; None inside one body); ``lengths`` (m); ``ldots``: length rates (m/s, only
-    with capstan friction);
+    end body; ``lengths`` (m); ``ldots``: length rates (m/s, only with capstan friction);
     ``straight``: the path length at the straight configuration (m, parameters only);
     ``u_inner``: parameter-only unit vectors of the divisions inside one body, by j.
     """
 
     u_start: list = field(default_factory=list)
     u_end: list = field(default_factory=list)
-    reach: list = field(default_factory=list)
     lengths: list = field(default_factory=list)
     ldots: list = field(default_factory=list)
     straight: SX = field(default_factory=lambda: SX(0.0))
@@ -90,7 +88,6 @@ def rope_path(
             path.u_inner[j] = d / ca.norm_2(d)
             path.u_start.append(derive(path.u_inner[j]))
             path.u_end.append(path.u_start[-1])
-            path.reach.append(None)
             path.lengths.append(derive(ca.norm_2(d)))
             path.ldots.append(SX(0.0))
             path.straight = path.straight + ca.norm_2(d)
@@ -99,8 +96,7 @@ def rope_path(
             poses[("straight", b0, b1)] = chain.body_to_body(zero_rj, b0, b1)
         rel0 = poses[("straight", b0, b1)]
         rot, pos = rel
-        reach = ca.mtimes(rot, locs[j])
-        d = pos + reach - locs[j - 1]
+        d = pos + ca.mtimes(rot, locs[j]) - locs[j - 1]
         lj = ca.sqrt(ca.dot(d, d))
         uj = d * (1.0 / lj)
         path.straight = path.straight + ca.norm_2(
@@ -108,7 +104,6 @@ def rope_path(
         )
         path.u_start.append(uj)
         path.u_end.append(ca.mtimes(rot.T, uj))
-        path.reach.append(reach)
         path.lengths.append(lj)
         if chain.top.capstan:
             w, v = velocities if velocities is not None else (cs.w, cs.v)
@@ -151,30 +146,35 @@ def capstan_inputs(
     }
 
 
-def add_division_forces(
-    rope_n: list, rope_f: list, end_pulls: dict, bodies, locs, path: RopePath, tj
-) -> None:
-    """Add the pull ``T_j u_j`` of every division on its start body to the node wrenches
-    (node frame, about the node origin), and its pull on its end body to ``end_pulls``: by
-    (start body, end body), the force (N) and the moment about the end body's origin (N*m),
-    both in the start body's frame (:func:`add_end_pulls` turns each sum once)."""
+def add_division_pulls(joint_pulls: dict, bodies, locs, path: RopePath, tj) -> None:
+    """Add the pull ``T_j u_j`` of every division across a joint on its start body to
+    ``joint_pulls``: by (start body, end body), the sums of the pulls (N) and of their
+    moments about the start body's origin (N*m), in the start body's frame
+    (:func:`add_joint_pulls` adds them to the node wrenches)."""
     for j in range(1, len(bodies)):
         b0, b1 = bodies[j - 1], bodies[j]
         if b0 == b1:
             continue  # internal to one body: equal and opposite, no net wrench
-        i0 = link_node(b0)
         f0 = tj[j - 1] * path.u_start[j - 1]
-        rope_f[i0] += f0
-        rope_n[i0] += ca.cross(locs[j - 1], f0)
-        force, moment = end_pulls.get((b0, b1), (SX.zeros(3, 1), SX.zeros(3, 1)))
-        end_pulls[(b0, b1)] = (force - f0, moment - ca.cross(path.reach[j - 1], f0))
+        force, moment = joint_pulls.get((b0, b1), (SX.zeros(3, 1), SX.zeros(3, 1)))
+        joint_pulls[(b0, b1)] = (force + f0, moment + ca.cross(locs[j - 1], f0))
 
 
-def add_end_pulls(rope_n: list, rope_f: list, end_pulls: dict, poses: dict) -> None:
-    """Add the summed pulls on every end body (:func:`add_division_forces`) to its node
-    wrench, turned from the start body's frame into its own."""
-    for (b0, b1), (force, moment) in end_pulls.items():
-        n1, f1 = sp.force_to_child(moment, force, poses[(b0, b1)][0])
+def add_joint_pulls(rope_n: list, rope_f: list, joint_pulls: dict, poses: dict) -> None:
+    """Add the summed pulls of the divisions across every joint (:func:`add_division_pulls`)
+    to the node wrenches (node frame, about the node origin): on the start body as they
+    are, then on the end body turned into its frame. A division pulls its end body with
+    ``-f`` at its end point ``q``, and ``q x f = p x f`` for its start point ``p`` because
+    ``f`` lies along ``q - p``: so the moment about the end body's origin ``o`` (start
+    body's frame) is ``-(sum p x f) + o x sum f``, from the sums on the start body, one
+    cross product per joint instead of one per division."""
+    for (b0, _b1), (force, moment) in joint_pulls.items():
+        i0 = link_node(b0)
+        rope_f[i0] += force
+        rope_n[i0] += moment
+    for (b0, b1), (force, moment) in joint_pulls.items():
+        rot, origin = poses[(b0, b1)]
+        n1, f1 = sp.force_to_child(ca.cross(origin, force) - moment, -force, rot)
         i1 = link_node(b1)
         rope_f[i1] += f1
         rope_n[i1] += n1
@@ -201,7 +201,7 @@ def rope_forces(
     poses: dict = {}
     rope_n = [SX.zeros(3, 1) for _ in range(nn)]
     rope_f = [SX.zeros(3, 1) for _ in range(nn)]
-    end_pulls: dict = {}
+    joint_pulls: dict = {}
     for r, bodies in enumerate(top.rope_bodies):
         locs = par["ropes.points"][r]
         path = rope_path(chain, cs, bodies, locs, derive, zero_rj, velocities, poses)
@@ -222,8 +222,8 @@ def rope_forces(
         tensions.extend(tj)
         lengths_out.append(length)
         energy = energy + e
-        add_division_forces(rope_n, rope_f, end_pulls, bodies, locs, path, tj)
-    add_end_pulls(rope_n, rope_f, end_pulls, poses)
+        add_division_pulls(joint_pulls, bodies, locs, path, tj)
+    add_joint_pulls(rope_n, rope_f, joint_pulls, poses)
     return RopeForces(tensions, lengths_out, energy, rope_n, rope_f)
 
 

@@ -486,7 +486,7 @@ def build_fmu(
             bindir / f"{identifier}.so",
             progress,
             prebuilt,
-            generated_kind(model.topology.codegen),
+            model.topology.codegen,
         )
         cached.parent.mkdir(parents=True, exist_ok=True)
         tmp_zip = cached.with_suffix(".tmp")
@@ -518,19 +518,21 @@ def compile_binary(
     target: Path,
     progress: Progress | None = None,
     prebuilt: list[Path] | None = None,
-    generated_as: str = "generated",
+    codegen: str = "unrolled",
 ) -> Path:
     """Compile the FMU's shared library ``target`` from the C files of ``sources``, by kind
     (the flags of :mod:`ropearm.codegen.compile`, the same as the model library's: the
-    ``generated`` files as the kind ``generated_as``), and link it with the ``prebuilt``
+    ``generated`` files of ``ropearm_<function>.c`` as :func:`generated_kind` gives the
+    function of the ``codegen`` mode), and link it with the ``prebuilt``
     objects (the library's generated code, linked as they are).
     Symbols are hidden: the FMU exports the FMI functions only (no ``RA_LOOP_EXPORT``)."""
     include = (sources, fmi_headers())
     defines = ("FMI3_OVERRIDE_FUNCTION_PREFIX",)
+    kinds = {f: generated_kind(codegen, Path(f).stem.removeprefix("ropearm_")) for f in generated}
+    kinds.update(dict.fromkeys(handwritten, "handwritten"))
     jobs = [
         Job(sources / f, sources.parent / (Path(f).stem + ".o"), kind, defines, include)
-        for kind, files in ((generated_as, generated), ("handwritten", handwritten))
-        for f in files
+        for f, kind in kinds.items()
     ]
     objects = compile_objects(jobs, progress, "compile fmu", expected_s=20.0)
     link_shared([*objects, *(prebuilt or [])], target)

@@ -26,9 +26,9 @@ SX = ca.SX
 
 
 def division_kernel(with_rate: bool, ropes: int = 1, mount: bool = False) -> ca.Function:
-    """Length (m), unit vector (start body frame) and reach (the end point from the end
-    body's origin, start body frame, m) of ``ropes`` divisions across one joint (the mount
-    joint or one after it) of geometry ``geometry`` (:data:`~.chain_kernels.GEOMETRY`),
+    """Length (m) and unit vector (start body frame) of ``ropes`` divisions across one
+    joint (the mount joint or one after it) of geometry ``geometry``
+    (:data:`~.chain_kernels.GEOMETRY`),
     from the points ``loc0`` (3 x ropes, start body frame, m) to ``loc1`` (end body frame);
     with ``with_rate`` (capstan friction) also their unit vectors in the end body's frame
     and their length rates (m/s) from the two bodies' angular and linear velocities
@@ -38,15 +38,13 @@ def division_kernel(with_rate: bool, ropes: int = 1, mount: bool = False) -> ca.
     loc0, loc1 = SX.sym("loc0", 3, ropes), SX.sym("loc1", 3, ropes)
     twist0, twist1 = SX.sym("twist0", 6), SX.sym("twist1", 6)
     rot = ca.mtimes(rjc, rjl)
-    lengths, starts, reaches, ends, rates = [], [], [], [], []
+    lengths, starts, ends, rates = [], [], [], []
     for k in range(ropes):
-        reach = ca.mtimes(rot, loc1[:, k])
-        d = offset + reach - loc0[:, k]
+        d = offset + ca.mtimes(rot, loc1[:, k]) - loc0[:, k]
         length = ca.sqrt(ca.dot(d, d))
         u_start = d * (1.0 / length)
         lengths.append(length)
         starts.append(u_start)
-        reaches.append(reach)
         if with_rate:
             u_end = ca.mtimes(rot.T, u_start)
             ends.append(u_end)
@@ -54,7 +52,7 @@ def division_kernel(with_rate: bool, ropes: int = 1, mount: bool = False) -> ca.
             v1 = twist1[3:6] + ca.cross(twist1[0:3], loc1[:, k])
             rates.append(ca.dot(u_end, v1) - ca.dot(u_start, v0))
     inputs = [geometry, loc0, loc1]
-    outputs = [ca.horzcat(*lengths), ca.horzcat(*starts), ca.horzcat(*reaches)]
+    outputs = [ca.horzcat(*lengths), ca.horzcat(*starts)]
     if with_rate:
         inputs += [twist0, twist1]
         outputs += [ca.horzcat(*ends), ca.horzcat(*rates)]
@@ -80,36 +78,33 @@ def inner_division_kernel() -> ca.Function:
 
 def wrench_kernel(ropes: int = 1) -> ca.Function:
     """The summed pull of ``ropes`` divisions across one joint, of tensions ``tension`` (N),
-    on the joint's start body (moment about its origin, force; its frame) and on its end
-    body (moment about the end body's origin, force; in the start body's frame, as
-    :func:`ropearm.dynamics.rope_network.add_division_forces`), from the unit vectors
-    ``u_start`` and the reaches (:func:`division_kernel`): one column of 12 (start moment,
-    force, end moment, force)."""
+    on the joint's start body (moment about its origin, force; its frame), from their unit
+    vectors ``u_start`` (:func:`division_kernel`) and start points ``loc0``: one column of 6,
+    as :func:`ropearm.dynamics.rope_network.add_division_pulls` sums them."""
     tension, u_start = SX.sym("tension", 1, ropes), SX.sym("u_start", 3, ropes)
-    reach, loc0 = SX.sym("reach", 3, ropes), SX.sym("loc0", 3, ropes)
-    start_n, start_f, end_n, end_f = (SX.zeros(3, 1) for _ in range(4))
+    loc0 = SX.sym("loc0", 3, ropes)
+    start_n, start_f = SX.zeros(3, 1), SX.zeros(3, 1)
     for k in range(ropes):
         f0 = tension[k] * u_start[:, k]
         start_f += f0
         start_n += ca.cross(loc0[:, k], f0)
-        end_f = end_f - f0
-        end_n = end_n - ca.cross(reach[:, k], f0)
     return ca.Function(
-        f"ropearm_k_wrench_{ropes}",
-        [tension, u_start, reach, loc0],
-        [ca.vertcat(start_n, start_f, end_n, end_f)],
+        f"ropearm_k_wrench_{ropes}", [tension, u_start, loc0], [ca.vertcat(start_n, start_f)]
     )
 
 
-def turn_kernel(mount: bool = False) -> ca.Function:
-    """A wrench (moment, force) from the start body's frame of a joint (the mount joint or
-    one after it) of geometry ``geometry`` (:data:`~.chain_kernels.GEOMETRY`) into its end
-    body's frame."""
-    geometry, rjc, rjl, _offset = joint_geometry(mount)
-    wrench = SX.sym("wrench", 6)
-    turned = force_to_child(wrench[0:3], wrench[3:6], ca.mtimes(rjc, rjl))
-    name = f"ropearm_k_turn{'_mount' if mount else ''}"
-    return ca.Function(name, [geometry, wrench], [ca.vertcat(*turned)])
+def end_pull_kernel(mount: bool = False) -> ca.Function:
+    """The pull of the divisions across a joint (the mount joint or one after it) of
+    geometry ``geometry`` (:data:`~.chain_kernels.GEOMETRY`) on its end body (moment about
+    the end body's origin, force; end body frame) from their summed pull on the start body
+    (``start``: moment about the start body's origin, force; start body frame), as
+    :func:`ropearm.dynamics.rope_network.add_joint_pulls`: ``-(sum p x f) + o x sum f``."""
+    geometry, rjc, rjl, offset = joint_geometry(mount)
+    start = SX.sym("start", 6)
+    moment, force = start[0:3], start[3:6]
+    turned = force_to_child(ca.cross(offset, force) - moment, -force, ca.mtimes(rjc, rjl))
+    name = f"ropearm_k_end_pull{'_mount' if mount else ''}"
+    return ca.Function(name, [geometry, start], [ca.vertcat(*turned)])
 
 
 def angle_kernel() -> ca.Function:

@@ -20,10 +20,10 @@ from .rope_kernels import (
     angle_kernel,
     division_kernel,
     elastic_rope_kernel,
+    end_pull_kernel,
     product_scan_kernel,
     sum_scan_kernel,
     tension_rope_kernel,
-    turn_kernel,
     wrench_kernel,
 )
 from .segments import rope_sums, segment_sums
@@ -104,13 +104,13 @@ class CrossPart:
     mount: bool
     chunks: range
     divisions: slice  # their columns among the cross divisions
-    outputs: list[MX]  # length, unit vector, reach (and u_end, length rate)
+    outputs: list[MX]  # length, unit vector (and u_end, length rate)
 
 
 def _cross_divisions(
     top: Topology, index: RopeIndex, joints: dict, twists: MX | None, loc0: MX, loc1: MX
 ) -> list[CrossPart]:
-    """Length, unit vector (start body frame), reach and, with capstan friction, unit vector
+    """Length, unit vector (start body frame) and, with capstan friction, unit vector
     in the end body's frame and length rate of every division across a joint
     (:func:`~.rope_kernels.division_kernel`), in the order of ``index.cross``: one kernel
     call per chunk of ``index.chunk`` divisions at one joint, which reads the joint's pose
@@ -148,27 +148,26 @@ def _body_wrenches(
 ) -> MX:
     """The rope wrenches (6 x bodies: moment about the body origin, force; body frames)
     from the tensions (N, 1 x cross divisions) of the cross divisions ``parts``: the pulls
-    of every chunk summed in its kernel, then per joint (segment sums over the joint's
-    chunks) on its start body and on its end body, the latter turned into the end body's
-    frame once (``joints``: the geometry of the mount joint and of the others, as
-    :func:`rope_network` takes it). Joint ``j`` starts at body ``j``."""
+    of every chunk on the joint's start body summed in its kernel, then per joint (segment
+    sums over the joint's chunks), and from that sum the pull on the joint's end body in
+    its own frame, once per joint (``joints``: the geometry of the mount joint and of the
+    others, as :func:`rope_network` takes it). Joint ``j`` starts at body ``j``."""
     n_joints = n_bodies - 1
     counts = index.chunks_per_joint(n_joints)
-    sums = {True: MX.zeros(12, 1), False: MX.zeros(12, n_joints - 1)}  # where no rope crosses
+    sums = {True: MX.zeros(6, 1), False: MX.zeros(6, n_joints - 1)}  # where no rope crosses
     for part in parts:
-        _length, u_start, reach, *_ = part.outputs
+        _length, u_start, *_ = part.outputs
         cols = part.divisions
         pulls = wrench_kernel(index.chunk).map(len(part.chunks))(
-            tension[:, cols], u_start, reach, loc0[:, cols]
+            tension[:, cols], u_start, loc0[:, cols]
         )
         sums[part.mount] = segment_sums(pulls, counts[:1] if part.mount else counts[1:])
-    per_joint = ca.horzcat(sums[True], sums[False])
-    end = per_joint[6:12, :]
-    turned = turn_kernel(mount=True)(joints["mount"], end[:, 0])
+    end = end_pull_kernel(mount=True)(joints["mount"], sums[True])
     if n_joints > 1:
-        rest = turn_kernel().map(n_joints - 1)(joints["chain"], end[:, 1:])
-        turned = ca.horzcat(turned, rest)
-    return ca.horzcat(per_joint[0:6, :], MX.zeros(6, 1)) + ca.horzcat(MX.zeros(6, 1), turned)
+        rest = end_pull_kernel().map(n_joints - 1)(joints["chain"], sums[False])
+        end = ca.horzcat(end, rest)
+    start = ca.horzcat(sums[True], sums[False])
+    return ca.horzcat(start, MX.zeros(6, 1)) + ca.horzcat(MX.zeros(6, 1), end)
 
 
 def rope_network(
@@ -201,10 +200,10 @@ def rope_network(
     length = ca.horzcat(_joined(parts, 0), inner_l)[:, order]
     rope_length = rope_sums(length, index)
     if top.capstan:
-        ldot = ca.horzcat(_joined(parts, 4), MX.zeros(1, n_inner))[:, order]
+        ldot = ca.horzcat(_joined(parts, 3), MX.zeros(1, n_inner))[:, order]
         coeff = capstan_coefficients(
             index, par, ca.horzcat(_joined(parts, 1), inner_u),
-            ca.horzcat(_joined(parts, 3), inner_u), ldot, drive_rate, mode,
+            ca.horzcat(_joined(parts, 2), inner_u), ldot, drive_rate, mode,
         )  # fmt: skip
         weighted = rope_sums(coeff * length, index)
     else:
