@@ -1,9 +1,10 @@
 """Dynamics-core benchmark (issue 2): RHS, Pinocchio's aba, RK4 step, Example 1, builds.
 
 Run: ``python benchmarks/bench_core.py [--json PATH]``. Every figure is the median of
-several repeats; the machine is printed with them. The cold build runs in a fresh cache
-directory in a subprocess; the cached start is a new process that imports ropearm and loads
-the compiled paper model from a warm cache.
+several repeats; the machine is printed with them. The RHS and Pinocchio's ``aba`` are
+timed in turn, round by round, and their ratios are the medians of the per-round ratios. The
+cold builds (3) run each in a fresh cache directory in a new process; the cached start is a
+new process that imports ropearm and loads the compiled paper model from a warm cache.
 
 The RHS is compared with Pinocchio's ``aba`` like with like, twice: per call from Python
 (``model.library.ode`` against ``pin.aba``, each called in a Python loop), and per call in a
@@ -26,25 +27,34 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from machine import json_argument, median_time, print_machine, write_json
+from machine import json_argument, median_time, paired_times, print_machine, write_json
 
 import ropearm
 from ropearm.sim.state import example1_state
 from ropearm.sim.tableaux import tableau
 
 
-def bench_rhs(model: ropearm.Model) -> dict:
+def rhs_loops(model: ropearm.Model, n: int) -> tuple:
+    """Two timed functions of ``n`` right-hand sides at Example 1's start: in a C loop
+    (``repeat_ode``) and per Python call (``ode``)."""
     x = example1_state(model)
     u = np.zeros(model.nu)
     lib = model.library
-    n = 20000
-    in_c = median_time(lambda: lib.repeat_ode(x, u, model.p, model.d, n), 7) / n
-    n_py = 20000
-    per_call = median_time(lambda: [lib.ode(x, u, model.p, model.d) for _ in range(n_py)], 5) / n_py
-    return {"rhs_us_in_c": in_c * 1e6, "rhs_us_per_python_call": per_call * 1e6}
+
+    def in_c():
+        lib.repeat_ode(x, u, model.p, model.d, n)
+
+    def per_call():
+        for _ in range(n):
+            lib.ode(x, u, model.p, model.d)
+
+    return in_c, per_call
 
 
-def bench_pinocchio(model: ropearm.Model) -> dict:
+def pinocchio_loops(model: ropearm.Model, n: int) -> tuple:
+    """Two timed functions of ``n`` Pinocchio ``aba`` calls on the same chain without ropes
+    at the same state: in a compiled loop (one thread of the batched ``abaInParallel`` over
+    ``n`` copies of the state) and per Python call."""
     import pinocchio as pin
 
     sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
@@ -54,19 +64,37 @@ def bench_pinocchio(model: ropearm.Model) -> dict:
     pd = pm.createData()
     q, v = to_pinocchio(example1_state(model), model.topology.nq)
     tau = np.zeros(pm.nv)
-    n = 20000
-    aba = median_time(lambda: [pin.aba(pm, pd, q, v, tau) for _ in range(n)], 5) / n
-    # a compiled loop: one thread of Pinocchio's batched aba over n copies of the state
     pool = pin.ModelPool(pm, 1)
     qs, vs, taus = (np.asfortranarray(np.repeat(a[:, None], n, axis=1)) for a in (q, v, tau))
     acc = np.zeros((pm.nv, n), order="F")
     ref = pin.aba(pm, pd, q, v, tau)
     pin.abaInParallel(1, pool, qs, vs, taus, acc)
     assert np.allclose(acc[:, -1], ref, rtol=1e-12, atol=1e-12)  # the same computation
-    looped = median_time(lambda: pin.abaInParallel(1, pool, qs, vs, taus, acc), 7) / n
+
+    def in_loop():
+        pin.abaInParallel(1, pool, qs, vs, taus, acc)
+
+    def per_call():
+        for _ in range(n):
+            pin.aba(pm, pd, q, v, tau)
+
+    return in_loop, per_call
+
+
+def bench_rhs_and_pinocchio(model: ropearm.Model, n: int = 20000, rounds: int = 9) -> dict:
+    """The RHS and Pinocchio's ``aba`` timed in turn (:func:`paired_times`), in compiled
+    loops and per Python call (us per call; the ratios are medians of per-round ratios)."""
+    rhs_c, rhs_py = rhs_loops(model, n)
+    aba_c, aba_py = pinocchio_loops(model, n)
+    c_rhs, c_aba, c_ratio = paired_times(rhs_c, aba_c, rounds)
+    py_rhs, py_aba, py_ratio = paired_times(rhs_py, aba_py, rounds)
     return {
-        "pinocchio_aba_us_per_python_call": aba * 1e6,
-        "pinocchio_aba_us_in_compiled_loop": looped * 1e6,
+        "rhs_us_in_c": c_rhs / n * 1e6,
+        "rhs_us_per_python_call": py_rhs / n * 1e6,
+        "pinocchio_aba_us_per_python_call": py_aba / n * 1e6,
+        "pinocchio_aba_us_in_compiled_loop": c_aba / n * 1e6,
+        "rhs_over_pinocchio_aba_python_call": py_ratio,
+        "rhs_over_pinocchio_aba_compiled_loop": c_ratio,
     }
 
 
@@ -169,16 +197,10 @@ def main() -> None:
     print_machine()
     model = ropearm.Model.from_preset("paper")
     figures = {}
-    figures.update(bench_rhs(model))
+    figures.update(bench_rhs_and_pinocchio(model))
     capstan = ropearm.Model(model.description, capstan=True)
-    figures["rhs_us_in_c_capstan_variant"] = bench_rhs(capstan)["rhs_us_in_c"]
-    figures.update(bench_pinocchio(model))
-    figures["rhs_over_pinocchio_aba_python_call"] = (
-        figures["rhs_us_per_python_call"] / figures["pinocchio_aba_us_per_python_call"]
-    )
-    figures["rhs_over_pinocchio_aba_compiled_loop"] = (
-        figures["rhs_us_in_c"] / figures["pinocchio_aba_us_in_compiled_loop"]
-    )
+    n = 20000
+    figures["rhs_us_in_c_capstan_variant"] = median_time(rhs_loops(capstan, n)[0], 7) / n * 1e6
     figures.update(bench_rk4_step(model))
     figures.update(bench_example1(model))
     figures.update(bench_builds())

@@ -199,7 +199,7 @@ ROWS = [
         lambda f: (
             f"{_g(f['cold_build_s'])} s ({_g(f['cold_build_min_s'])}-{_g(f['cold_build_max_s'])} s)"
         ),
-        "<= 5 s (issue 15)",
+        "<= 5 s where issue 15 measured 7.1 s, i.e. 0.70 x",
     ),
     Row(
         "cached start (import + load the compiled paper model)",
@@ -438,9 +438,9 @@ def render(rows: list[list[str]], machine: dict, date: str, kept: list[str]) -> 
         "",
         f"Regenerated with `python benchmarks/figures.py` on {date[:10]} on {machine_text(machine)}"
         "; every figure is a median of its benchmark's repeats unless the row says otherwise. "
-        "The machine was shared with other work while the benchmarks ran (other test suites "
-        "on the same 2 cores), so the timings are those of a loaded machine and vary from run "
-        "to run by tens of percent.",
+        "The machine is a shared virtual machine whose speed moves by tens of percent from "
+        "minute to minute, and rows of different runs were measured at different speeds: "
+        "compare the ratios within a row (timed in turn), not absolute times across rows.",
     ]
     if kept:
         lines[-1] += (

@@ -100,3 +100,15 @@ def min_time(fn, repeats: int) -> float:
     """The least wall time (s) of ``repeats`` calls of ``fn``: on a shared machine the
     noise only ever adds time, so the minimum is the figure of the code, not of the load."""
     return min(_times(fn, repeats))
+
+
+def paired_times(fn_a, fn_b, rounds: int) -> tuple[float, float, float]:
+    """``fn_a`` and ``fn_b`` timed in turn, ``rounds`` times: the median wall time (s) of
+    each and the median of the per-round ratios a / b. Timed in turn, the two see the same
+    machine, so the ratio holds when the machine's speed drifts between rounds."""
+    a, b = [], []
+    for _ in range(rounds):
+        a += _times(fn_a, 1)
+        b += _times(fn_b, 1)
+    ratios = [x / y for x, y in zip(a, b, strict=True)]
+    return statistics.median(a), statistics.median(b), statistics.median(ratios)
