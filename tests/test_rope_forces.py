@@ -55,12 +55,27 @@ def energy(model, x, u) -> float:
     return float(out["spring_energy"] + out["rope_energy"])
 
 
-@pytest.mark.parametrize("law", ["paper", "hooke"])
+def skipping_route(model):
+    """``model`` with rope 0's second point moved one body outwards, so that a division
+    spans two joints (unrolled code only): the pull on its end body then comes from
+    :func:`~ropearm.dynamics.rope_network.add_joint_pulls` across a body pair that is not a
+    joint."""
+    desc = model.description
+    body = desc.to_dict()["driving_ropes"][0]["points"][1]["body"]
+    return model.with_description(
+        desc.replace_values({"driving_ropes[0].points[1].body": body + 1})
+    )
+
+
+@pytest.mark.parametrize("law", ["paper", "hooke", "paper, a route that skips a body"])
 def test_generalized_force_is_minus_energy_gradient(small_model, law):
-    desc = small_model.description.replace_values({"driving_ropes[*].law": law})
+    desc = small_model.description.replace_values({"driving_ropes[*].law": law[:5]})
     model = small_model.with_description(desc)
     # the law is part of the topology: the preset's paper law reuses the library, Hooke's not
-    assert (model.built is small_model.built) == (law == "paper")
+    assert (model.built is small_model.built) == (law[:5] == "paper")
+    if law.endswith("skips a body"):
+        model = skipping_route(model)
+        assert model.topology.rope_bodies[0][1] == small_model.topology.rope_bodies[0][1] + 1
     top = model.topology
     rng = np.random.default_rng(3)
     u = np.zeros(model.nu)

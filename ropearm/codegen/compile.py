@@ -9,7 +9,7 @@ Three kinds of source, one flag set each, the same in both builds:
   caller save its live floating-point registers: inlined, the paper preset's RHS is 17-19 %
   faster for the same compile time and the same bits; without the dominator optimisations
   (jump threading over CasADi's null tests of every input read), points-to analysis and
-  dead-store elimination, none of which finds work in code that CasADi has already
+  dead-store elimination, which find little to do in code that CasADi has already
   simplified: the paper preset's ``ropearm_ode`` compiles in 0.74 x the time, and its RHS
   is as fast, 0.97-0.99 x in two paired runs of 30-40 rounds, the same bits);
 - ``generated-setup``: the unrolled graph's ``ropearm_derived``, run once per parameter
