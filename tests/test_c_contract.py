@@ -234,16 +234,19 @@ def _recording_popen(monkeypatch) -> list:
 
 def test_compiles_run_one_per_processor_the_largest_first(tmp_path, monkeypatch):
     """The build never runs more compilers than it may use processors, and starts the one
-    expected to take longest first (longest processing time first)."""
+    expected to take longest, the largest source, first (longest processing time first)."""
     from ropearm.codegen import compile as compile_mod
 
     log = _recording_popen(monkeypatch)
     monkeypatch.setattr(compile_mod, "parallel_compiles", lambda: 2)
-    costs = {"a": 1.0, "b": 5.0, "c": 3.0, "d": 0.0, "e": 4.0}
+    functions = {"a": 1, "b": 5, "c": 3, "d": 0, "e": 4}
     jobs = []
-    for name, cost in costs.items():
-        (tmp_path / f"{name}.c").write_text(f"double {name}(double x) {{ return x * {cost}; }}\n")
-        jobs.append(Job(tmp_path / f"{name}.c", tmp_path / f"{name}.o", "handwritten", cost=cost))
+    for name, count in functions.items():
+        source = "".join(
+            f"double {name}{k}(double x) {{ return x * {k}; }}\n" for k in range(count)
+        )
+        (tmp_path / f"{name}.c").write_text(source or f"int {name};\n")
+        jobs.append(Job(tmp_path / f"{name}.c", tmp_path / f"{name}.o", "handwritten"))
     objects = compile_mod.compile_objects(jobs)
     assert objects == [job.obj for job in jobs] and all(o.is_file() for o in objects)
     assert [name for name, _ in log] == ["b.c", "e.c", "c.c", "a.c", "d.c"]
@@ -255,11 +258,11 @@ def test_a_failing_compile_names_its_file_and_starts_no_other(tmp_path, monkeypa
 
     log = _recording_popen(monkeypatch)
     monkeypatch.setattr(compile_mod, "parallel_compiles", lambda: 1)
-    (tmp_path / "bad.c").write_text("int broken( {\n")
+    (tmp_path / "bad.c").write_text("/* the larger source: compiled first */\nint broken( {\n")
     (tmp_path / "good.c").write_text("int fine(void) { return 1; }\n")
     jobs = [
-        Job(tmp_path / "good.c", tmp_path / "good.o", "handwritten", cost=1.0),
-        Job(tmp_path / "bad.c", tmp_path / "bad.o", "handwritten", cost=2.0),
+        Job(tmp_path / "good.c", tmp_path / "good.o", "handwritten"),
+        Job(tmp_path / "bad.c", tmp_path / "bad.o", "handwritten"),
     ]
     with pytest.raises(RuntimeError, match=r"compiling bad\.c failed:\n.*error"):
         compile_mod.compile_objects(jobs)

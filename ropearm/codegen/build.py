@@ -117,10 +117,9 @@ def _compile(out_dir: Path, meta: dict, progress: Progress) -> float:
     generated = meta["generated"]
     for name in LOOP_FILES:
         shutil.copy(CSRC / name, out_dir / name)
-    kinds, cost = meta["generated_kinds"], meta["instructions"]
+    kinds = meta["generated_kinds"]
     jobs = [
-        Job(out_dir / f"ropearm_{n}.c", out_dir / f"ropearm_{n}.o", kinds[n], cost=cost[n])
-        for n in generated
+        Job(out_dir / f"ropearm_{n}.c", out_dir / f"ropearm_{n}.o", kinds[n]) for n in generated
     ]
     loop = Job(
         out_dir / "ropearm_loop.c",

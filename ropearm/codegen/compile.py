@@ -74,7 +74,6 @@ class Job:
     kind: str
     defines: tuple[str, ...] = ()
     include_dirs: tuple[Path, ...] = ()
-    cost: float = 0.0  # expected compile effort, any unit (the largest start first)
 
     def command(self, cc: str) -> list[str]:
         """The compiler command line of this job."""
@@ -126,17 +125,18 @@ def compile_objects(
     """Compile every job (one compiler process each); returns the objects in the order of
     ``jobs``.
 
-    At most :func:`parallel_compiles` compilers run at once, the jobs of the largest
-    ``cost`` first (longest processing time first): the longest compile starts at once with
-    a processor of its own, and the others fill the rest, so the build ends when the
-    longest compile does whenever the rest fit beside it. ``progress(stage, fraction)`` is
-    called every 0.1 s with the elapsed time over ``expected_s`` (s), capped at 0.95. A
-    failing compile raises RuntimeError with the end of the compiler's messages once the
-    running compiles have finished (no other one starts after it).
+    At most :func:`parallel_compiles` compilers run at once, the largest source first
+    (longest processing time first: a compile's time grows with its source): the longest
+    compile starts at once with a processor of its own, and the others fill the rest, so
+    the build ends when the longest compile does whenever the rest fit beside it.
+    ``progress(stage, fraction)`` is called every 0.1 s with the elapsed time over
+    ``expected_s`` (s), capped at 0.95. A failing compile raises RuntimeError with the end
+    of the compiler's messages once the running compiles have finished (no other one starts
+    after it).
     """
     cc = compiler()
     t0 = last_report = time.perf_counter()
-    pending = sorted(jobs, key=lambda job: -job.cost)
+    pending = sorted(jobs, key=lambda job: -job.source.stat().st_size)
     limit = parallel_compiles()
     failed: tuple[Job, str] | None = None
     with contextlib.ExitStack() as stack:
