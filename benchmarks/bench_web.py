@@ -138,8 +138,8 @@ def main() -> None:
     json_argument(ap)
     args = ap.parse_args()
     print_machine()
+    from ropearm.web.result_files import load_result
     from ropearm.web.run import LoadedRun
-    from ropearm.web.sources import load_result
 
     figures: dict = {}
     notes: list[str] = []

@@ -8,7 +8,7 @@ Quick start::
     print(result.conservation())
 """
 
-__version__ = "0.1.0"
+from ._version import SOURCE_DATE, __version__
 from .compiled import Model
 from .linearize import StateSpace, linearize
 from .model import ModelDescription, ModelError, preset
@@ -16,9 +16,6 @@ from .sim.result import SimulationResult
 from .sim.signals import Constant, InputSchedule, Ramp, Sine, Table
 from .sim.simulate import simulate
 from .sim.state import example1_state, initial_state
-
-#: the release date of this version (UTC): the generation date of the FMUs it builds
-SOURCE_DATE = "2026-12-16T00:00:00Z"
 
 __all__ = [
     "SOURCE_DATE",

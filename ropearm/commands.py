@@ -70,7 +70,7 @@ def drive_for_bending(model: Model, group_bending_rad) -> np.ndarray:
 
 def tensions_for_bending(model: Model, group_bending_rad) -> np.ndarray:
     """Motor tensions (N) that hold the rigid arm bent by ``group_bending_rad``."""
-    from .dynamics.symbolic import group_matrix
+    from .dynamics.topology import group_matrix
     from .modal import analysis_functions
 
     x = bent_state(model, group_bending_rad)

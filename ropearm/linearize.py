@@ -52,11 +52,10 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from . import __version__
+from ._version import __version__
 from .compiled import Model
 from .dynamics.layout import STATE_BLOCK_UNITS
-from .dynamics.symbolic import constraint_matrix, group_matrix
-from .dynamics.topology import Topology
+from .dynamics.topology import Topology, constraint_matrix, group_matrix
 from .fileio import atomic_write
 from .model.errors import ModelError
 

@@ -21,8 +21,8 @@ import numpy as np
 import scipy.linalg as sla
 
 from .compiled import Model
-from .dynamics.symbolic import constraint_matrix, group_matrix
-from .dynamics.topology import Topology
+from .dynamics.topology import Topology, constraint_matrix, group_matrix
+from .enums import MODAL_VARIANTS
 from .fileio import atomic_write
 
 ZERO_FREQUENCY_HZ = 1e-6
@@ -204,7 +204,7 @@ def stiffness_matrices(model: Model, x: np.ndarray) -> tuple[np.ndarray, np.ndar
     return kcv, kdv, residual
 
 
-VARIANTS = ("elastic", "rigid-connecting")
+VARIANTS = MODAL_VARIANTS  # one definition, in ropearm/enums.py
 
 
 def modal_analysis(

@@ -14,6 +14,7 @@ import numpy as np
 
 from . import __version__
 from .compiled import Model
+from .enums import EXPLICIT_METHODS, FORMULATIONS
 from .modal import modal_analysis
 from .model.presets import preset
 from .sim.simulate import simulate
@@ -118,7 +119,8 @@ def _figures(data: dict, folder: Path) -> list[str]:
     fig, ax = plt.subplots(figsize=(6, 5))
     xs, ys = np.meshgrid(np.linspace(-3.5, 1.0, 500), np.linspace(-3.5, 3.5, 600))
     z = xs + 1j * ys
-    for name, color in (("euler", "C0"), ("rk2", "C1"), ("rk3", "C2"), ("rk4", "C3")):
+    for i, name in enumerate(EXPLICIT_METHODS):
+        color = f"C{i}"
         tab = tableau(name)
         ax.contour(xs, ys, amplification(tab, z), levels=[1.0], colors=color)
         beta = imaginary_axis_bound(tab)
@@ -176,7 +178,7 @@ def _example2_rows(data: dict) -> list[str]:
     """The report rows of Numerical Example 2 (``ropearm simulate --example 2`` and
     ``--example 2-open-loop``)."""
     rows = []
-    for form in ("reduced", "expansion"):
+    for form in FORMULATIONS:
         r = data[f"example2_{form}"]
         drift = max(r["max_rel_err_linear_momentum"], r["max_rel_err_angular_momentum"])
         rows.append(

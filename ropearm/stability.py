@@ -23,6 +23,7 @@ import numpy as np
 from numpy.polynomial import polynomial as P
 
 from .compiled import Model
+from .enums import EXPLICIT_METHODS
 from .sim.tableaux import ButcherTableau, tableau
 
 DIVERGENCE_ENERGY_REL = 1e-2
@@ -238,7 +239,7 @@ def auto_step(model: Model, method: str = "rk4", *, grid_s: float | None = None)
     left: the bound is then conservative). With ``grid_s``, the largest ``grid_s / n``
     (n = 1, 2, ...) at or below it, so that the steps land on a grid of ``grid_s`` seconds.
     """
-    tab_name = method if method in ("euler", "rk2", "rk3", "rk4") else "rk4"
+    tab_name = method if method in EXPLICIT_METHODS else "rk4"
     elastic = model if model.variant == "elastic" else model.with_variant("elastic")
     if model.variant == "elastic":
         res = stability_analysis(elastic, tab_name)

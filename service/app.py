@@ -15,9 +15,10 @@ from dataclasses import asdict
 from fastapi import FastAPI
 
 import ropearm
+from ropearm.jobs import registry
 
 from .api.context import ServiceContext, status_answer
-from .api.routes import ROUTERS
+from .api.routes import routers
 from .errors import install_handlers
 from .executor import Executor
 from .middleware import AcceptCheck, BearerAuth, BodyLimit, HostCheck, StatusFastPath
@@ -54,6 +55,7 @@ def clean_leftovers(store: JobStore) -> None:
 def create_app(settings: Settings | None = None) -> FastAPI:
     """The app on ``settings`` (default: from the environment, see ``settings.py``)."""
     settings = settings or load_settings()
+    registry.load_plugins()  # the job kinds of one's own (ROPEARM_JOB_KINDS)
     store = JobStore(settings.data_dir)
     executor = Executor(store, settings.workers, executor_limits(settings))
 
@@ -92,6 +94,6 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.add_middleware(HostCheck, allowed=settings.host_names())  # outermost: first
     app.openapi = lambda: openapi_document(app)
     install_handlers(app)
-    for router in ROUTERS:
+    for router in routers():
         app.include_router(router)
     return app

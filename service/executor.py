@@ -16,6 +16,8 @@ import signal
 import threading
 import time
 
+from ropearm.jobs import registry
+
 from . import worker
 from .store import JobStore
 
@@ -170,7 +172,7 @@ class Executor:
                         job["kind"],
                         job["spec"],
                         str(self.store.data_dir),
-                        self.limits,
+                        {**self.limits, "job_kind_modules": registry.plugin_modules()},
                         os.getpid(),
                     ),
                     # not daemonic: a sweep's job process starts its own local Dask workers;

@@ -6,6 +6,8 @@ from __future__ import annotations
 import hmac
 import re
 
+from ropearm.jobs import registry
+
 from .negotiation import preferred
 from .problems import MEDIA_TYPE, problem
 
@@ -136,20 +138,22 @@ class AcceptCheck:
 
 
 class StatusFastPath:
-    """``GET /v1/simulations/<id>``, ``GET /v1/sweeps/<id>`` and ``GET /v1/plans/<id>``, the
-    routes pollers call most, answered in pure ASGI (behind the Host, token and body checks,
-    before Starlette's routing and FastAPI's request handling): the same bytes as the routes
-    themselves (``status_answer``), at less cost per request, which shows for clients that
-    open a new connection for every poll."""
+    """``GET /v1/<collection>/<id>`` of every kind with a collection (simulations, sweeps,
+    plans, ...), the routes pollers call most, answered in pure ASGI (behind the Host, token
+    and body checks, before Starlette's routing and FastAPI's request handling): the same
+    bytes as the routes themselves (``status_answer``), at less cost per request, which
+    shows for clients that open a new connection for every poll."""
 
     def __init__(self, app, answer) -> None:
         self.app, self.answer = app, answer
+        # every registered kind's collection: /v1/<collection>/<uuid> -> the kind
+        self.kinds = {k.collection: k.name for k in registry.kinds() if k.collection}
 
     async def __call__(self, scope, receive, send):
         if scope["type"] == "http" and scope["method"] == "GET":
             found = STATUS_PATH.match(scope["path"])
-            if found is not None:
-                kind = STATUS_KINDS[found.group(1)]
+            if found is not None and found.group(1) in self.kinds:
+                kind = self.kinds[found.group(1)]
                 host = next((v for k, v in scope["headers"] if k == b"host"), b"").decode()
                 base = f"{scope.get('scheme', 'http')}://{host}{scope.get('root_path', '')}/"
                 status, body = self.answer(kind, found.group(2), base)
@@ -168,5 +172,4 @@ class StatusFastPath:
         return await self.app(scope, receive, send)
 
 
-STATUS_PATH = re.compile(r"^/v1/(simulations|sweeps|plans)/([0-9a-fA-F-]{36})$")
-STATUS_KINDS = {"simulations": "simulation", "sweeps": "sweep", "plans": "plan"}
+STATUS_PATH = re.compile(r"^/v1/([a-z0-9-]+)/([0-9a-fA-F-]{36})$")

@@ -1,15 +1,16 @@
 """The job process side: run one stored job through the job core and record how it ended.
 
-Every kind goes through :func:`ropearm.jobs.run`. What a job leaves behind:
+Every kind goes through :func:`ropearm.jobs.run`, and leaves what its kind's
+:class:`~ropearm.jobs.ResultFiles` say, where :meth:`JobStore.result_location` puts it:
 
 * simulation: ``results/<id>.npz`` (and, while it runs, ``results/<id>.partial.npz``);
-* modal, stability: ``results/<id>.json``, ``{"ok", "summary", "message"}``;
+* modal, stability, linearize, step: ``results/<id>.json``, ``{"ok", "summary", "message"}``;
 * fmu: ``results/<id>.fmu``;
 * sweep: ``sweeps/<id>/`` (spec, journal, tables); a sweep queued again after a restart
   resumes from its journal;
-* plan: ``plans/<id>/`` (:func:`plan_dir`): ``plan.json``, ``replay_plan.npz``,
-  ``replay_naive.npz``, ``fmu_inputs.csv`` (:func:`ropearm.plan.files.save_outcome`; a plan
-  whose IPOPT run failed leaves its plan document and FMU input file, and no replays).
+* plan: ``plans/<id>/``: ``plan.json``, ``replay_plan.npz``, ``replay_naive.npz``,
+  ``fmu_inputs.csv`` (:func:`ropearm.plan.files.save_outcome`; a plan whose IPOPT run
+  failed leaves its plan document and FMU input file, and no replays).
 
 Every file is written under a temporary name and renamed into place, so a file that exists
 is complete. A :class:`ModelError` (a bad field the submission checks could not see) is
@@ -18,90 +19,60 @@ recorded as ``field: reason``; anything else with its type.
 
 from __future__ import annotations
 
-import json
-import re
 import time
 from pathlib import Path
 
 from ropearm import jobs
-from ropearm.fileio import atomic_write
+from ropearm.jobs import registry
 from ropearm.model import ModelError
-from ropearm.sim.result import json_safe
 
 from .store import JobStore
 
 
 def sweep_dir(data_dir: str | Path, job_id: str) -> Path:
-    return Path(data_dir) / "sweeps" / job_id
+    """The folder of a sweep job's files."""
+    return JobStore.location(data_dir, registry.get("sweep"), job_id)
 
 
 def plan_dir(data_dir: str | Path, job_id: str) -> Path:
     """The folder of a plan job's files (``ropearm.plan.files``: plan.json, the replays,
     fmu_inputs.csv)."""
-    return Path(data_dir) / "plans" / job_id
-
-
-#: the job core's progress stage of one IPOPT iteration of a plan
-PLAN_ITERATION = re.compile(
-    r"^plan: iteration (?P<iteration>\d+), objective (?P<objective>\S+), "
-    r"violation (?P<violation>\S+)$"
-)
-
-
-def _number(text: str) -> float | None:
-    try:
-        return float(text)
-    except ValueError:
-        return None
-
-
-def plan_detail(stage: str) -> dict | None:
-    """What a plan job's progress ``stage`` says (the store's ``detail`` of the job):
-    ``{"stage": "build" | "plan" | "replay"}``, with ``iteration``, ``objective`` and
-    ``constraint_violation`` for an IPOPT iteration; None for any other stage."""
-    found = PLAN_ITERATION.match(stage)
-    if found is not None:
-        return {
-            "stage": "plan",
-            "iteration": int(found["iteration"]),
-            "objective": _number(found["objective"]),
-            "constraint_violation": _number(found["violation"]),
-        }
-    if stage == "replay":
-        return {"stage": "replay"}
-    if stage.startswith("build"):
-        return {"stage": "build"}
-    return None
+    return JobStore.location(data_dir, registry.get("plan"), job_id)
 
 
 class StoreProgress:
     """Progress of a job to the store, at most every 0.2 s (and at the end).
 
-    Simulations and sweeps report the fraction and the simulated time or tasks done. A plan
-    job reports the fraction of its current stage and a ``detail`` (:func:`plan_detail`):
-    a new stage is written at once, the IPOPT iterations and the replay's fraction at most
-    every 0.2 s, and :meth:`flush` writes the last one held back (the final iteration)."""
+    A job reports the fraction of its kind's ``progress_stage`` and what it has done
+    (simulated time, tasks); other stages (a build) are not written. A kind with a progress
+    ``detail`` (a plan job: :func:`ropearm.jobs.kinds.plan.plan_detail`) reports the
+    fraction of its current stage and that detail: a new stage is written at once, the rest
+    at most every 0.2 s, and :meth:`flush` writes the last one held back (a plan's final
+    IPOPT iteration)."""
 
     def __init__(self, store: JobStore, job_id: str, kind: str | None = None) -> None:
         self.store, self.job_id, self.last = store, job_id, 0.0
-        self.kind = kind
-        self.detail: dict | None = None  # a plan job's last stage, iteration, objective...
+        known = None if kind is None else registry.get(kind)
+        #: the stage whose ``done`` is written, and the status detail of a stage (the kind's)
+        self.counted = None if known is None else known.progress_stage
+        self.detail_of = None if known is None else known.progress_detail
+        self.detail: dict | None = None  # the last stage and its figures
         self.pending: tuple[float, dict] | None = None
 
     def __call__(self, stage: str, fraction: float, done: float | None) -> None:
-        if self.kind == "plan":
-            detail = plan_detail(stage)
-            return None if detail is None else self._plan(fraction, detail)
-        if done is None or stage not in ("simulate", "tasks"):
+        if self.detail_of is not None:
+            detail = self.detail_of(stage)
+            return None if detail is None else self._detailed(fraction, detail)
+        if done is None or stage != self.counted:
             return
         now = time.monotonic()
         if now - self.last > 0.2 or fraction >= 1.0:
             self.last = now
             self.store.set_progress(self.job_id, fraction, done)
 
-    def _plan(self, fraction: float, detail: dict) -> None:
+    def _detailed(self, fraction: float, detail: dict) -> None:
         new_stage = self.detail is None or self.detail["stage"] != detail["stage"]
-        # the replay (and a build after the plan) keeps the last iteration's figures
+        # a later stage keeps the figures of the earlier ones (the replay: the last iteration)
         self.detail = {**(self.detail or {}), **detail}
         now = time.monotonic()
         if new_stage or now - self.last > 0.2 or fraction >= 1.0:
@@ -118,83 +89,65 @@ class StoreProgress:
             self.store.set_progress(self.job_id, fraction, detail=detail)
 
 
-def run_job(job_id: str, kind: str, spec: dict, data_dir: str, limits: dict) -> None:
+def run_options(limits: dict) -> dict:
+    """The front end's options of a run (a sweep's scheduler and workers; a sweep queued
+    again after a restart continues from its journal)."""
+    scheduler = limits.get("dask_scheduler")
+    return {
+        "scheduler": scheduler,
+        "workers": None if scheduler else limits.get("sweep_workers"),
+        "resume": True,
+    }
+
+
+def run_job(job_id: str, kind_name: str, spec: dict, data_dir: str, limits: dict) -> None:
     """Entry point of a job process (after the executor's set-up)."""
     store = JobStore(data_dir)
     try:
-        job = jobs.parse(kind, spec)
-        job_limits = jobs.JobLimits(**limits["job"])
-        progress = StoreProgress(store, job_id, kind)
-        if kind == "simulation":
-            _simulation(store, job_id, job, job_limits, progress)
-        elif kind == "sweep":
-            _sweep(store, job_id, job, job_limits, progress, data_dir, limits)
-        elif kind == "plan":
-            _plan(store, job_id, job, job_limits, progress, data_dir)
-        elif kind == "fmu":
-            out = store.output_path(job_id, ".fmu")
-            jobs.run(job, limits=job_limits, out=out)
-            store.set_status(job_id, "succeeded", only_if=("running",))
-        else:
-            _analysis(store, job_id, job, job_limits)
+        # the modules of the job kinds of one's own that the server knows
+        registry.load_plugins(limits.get("job_kind_modules"))
+        kind = registry.get(kind_name)
+        job = jobs.parse(kind_name, spec)
+        files = kind.result
+        dest = store.result_location(kind, job_id)
+        partial = store.partial_path(job_id)
+        snapshot = None
+        if files.snapshot is not None:
+
+            def snapshot(value) -> None:
+                files.snapshot(value, partial)
+
+        progress = StoreProgress(store, job_id, kind.name)
+        outcome = jobs.run(
+            job,
+            progress=progress,
+            snapshot=snapshot,
+            limits=jobs.JobLimits(**limits["job"]),
+            out=dest if files.written_by_run else None,
+            options=run_options(limits),
+        )
+        progress.flush()
+        if files.write is not None:
+            files.write(outcome, dest)
+        partial.unlink(missing_ok=True)
+        record_outcome(store, job_id, kind, outcome)
     except Exception as exc:
         record_failure(store, job_id, exc, limits.get("max_job_memory_bytes"))
 
 
-def _simulation(store: JobStore, job_id: str, job, limits, progress) -> None:
-    partial = store.partial_path(job_id)
-    outcome = jobs.run(
-        job, progress=progress, snapshot=lambda res: res.save(partial), limits=limits
+def record_outcome(store: JobStore, job_id: str, kind: registry.JobKind, outcome) -> None:
+    """A job ran: succeeded, or failed when its run was not ``ok`` and its kind says so
+    (the others record that in their result)."""
+    failed = not outcome.ok and kind.failed_run_fails_job
+    error = (outcome.message or f"the {kind.name} job failed") if failed else None
+    summary = outcome.summary if kind.summary_in_status else None
+    store.set_status(
+        job_id,
+        "failed" if failed else "succeeded",
+        only_if=("running",),
+        error=error,
+        summary=summary,
     )
-    outcome.value.save(store.result_path(job_id))
-    partial.unlink(missing_ok=True)
-    status = "succeeded" if outcome.ok else "failed"
-    error = None if outcome.ok else outcome.message
-    store.set_status(job_id, status, only_if=("running",), error=error, summary=outcome.summary)
-
-
-def _plan(store: JobStore, job_id: str, job, limits, progress, data_dir) -> None:
-    """Plan (and replay), then save the plan's files. A plan whose IPOPT run failed saves
-    what it has (the plan document says IPOPT's status) and fails with ``IPOPT: status``."""
-    from ropearm.plan.files import save_outcome
-
-    outcome = jobs.run(job, progress=progress, limits=limits)
-    progress.flush()
-    try:
-        save_outcome(outcome.value, plan_dir(data_dir, job_id))
-    except Exception:
-        if outcome.ok:
-            raise
-        # an unconverged plan that cannot be written still fails with IPOPT's status
-    status = "succeeded" if outcome.ok else "failed"
-    error = None if outcome.ok else (outcome.message or "the plan failed")
-    store.set_status(job_id, status, only_if=("running",), error=error, summary=outcome.summary)
-
-
-def _analysis(store: JobStore, job_id: str, job, limits) -> None:
-    outcome = jobs.run(job, limits=limits)
-    body = {"ok": outcome.ok, "summary": outcome.summary, "message": outcome.message}
-    atomic_write(
-        store.output_path(job_id, ".json"),
-        lambda tmp: Path(tmp).write_text(json.dumps(json_safe(body))),
-    )
-    store.set_status(job_id, "succeeded", only_if=("running",))
-
-
-def _sweep(store: JobStore, job_id: str, job, limits, progress, data_dir, options: dict) -> None:
-    scheduler = options.get("dask_scheduler")
-    outcome = jobs.run(
-        job,
-        progress=progress,
-        limits=limits,
-        out=sweep_dir(data_dir, job_id),
-        sweep_options={
-            "scheduler": scheduler,
-            "workers": None if scheduler else options.get("sweep_workers"),
-            "resume": True,  # a sweep queued again after a restart continues from its journal
-        },
-    )
-    store.set_status(job_id, "succeeded", only_if=("running",), summary=outcome.summary)
 
 
 MEMORY_SIGNS = ("MemoryError", "out of memory", "virtual memory exhausted", "Cannot allocate")

@@ -19,11 +19,10 @@ import uuid
 from pathlib import Path
 from typing import Any
 
+from ropearm.jobs import registry
 from ropearm.sim.result import json_safe
 
 STATUSES = ("queued", "running", "succeeded", "failed", "cancelled")
-#: kinds whose request waits for the job: they run before queued simulations and sweeps
-WAITED_KINDS = ("modal", "stability", "fmu", "step", "linearize")
 SCHEMA = """
 CREATE TABLE IF NOT EXISTS jobs (
     id TEXT PRIMARY KEY,
@@ -169,11 +168,12 @@ class JobStore:
     def next_queued(self) -> dict | None:
         """The next job to run: the oldest queued one of the kinds a client waits for
         (analyses, FMU builds), else the oldest queued job."""
-        waited = ",".join(f"'{k}'" for k in WAITED_KINDS)
+        waited = [k.name for k in registry.kinds() if k.waited]
         with self._connect() as db:
             row = db.execute(
                 "SELECT * FROM jobs WHERE status = 'queued' "
-                f"ORDER BY kind IN ({waited}) DESC, created LIMIT 1"
+                f"ORDER BY kind IN ({','.join('?' * len(waited))}) DESC, created LIMIT 1",
+                waited,
             ).fetchone()
         return self._row(row) if row else None
 
@@ -241,11 +241,14 @@ class JobStore:
 
     def recover(self) -> int:
         """After a restart: running simulations cannot be resumed; they fail with a clear
-        reason. Running sweeps are queued again (they resume from their journal)."""
+        reason. Running jobs of a resumable kind (sweeps) are queued again (they resume from
+        their journal)."""
+        resumable = [k.name for k in registry.kinds() if k.resumable]
         with self._connect() as db:
             db.execute(
                 "UPDATE jobs SET status = 'queued', started = NULL "
-                "WHERE status = 'running' AND kind = 'sweep'"
+                f"WHERE status = 'running' AND kind IN ({','.join('?' * len(resumable))})",
+                resumable,
             )
             cur = db.execute(
                 "UPDATE jobs SET status = 'failed', finished = ?, error = "
@@ -255,16 +258,10 @@ class JobStore:
             return cur.rowcount
 
     def files_of(self, job_id: str) -> list[Path]:
-        """Every file or folder a job may leave (results, partial results, analyses, FMUs,
-        a sweep's folder, a plan's folder)."""
-        return [
-            self.result_path(job_id),
-            self.partial_path(job_id),
-            self.output_path(job_id, ".json"),
-            self.output_path(job_id, ".fmu"),
-            self.data_dir / "sweeps" / job_id,
-            self.data_dir / "plans" / job_id,
-        ]
+        """Every file or folder a job may leave: the result of every kind (a file or a
+        folder, :meth:`result_location`) and a partial result."""
+        where = {self.result_location(kind, job_id) for kind in registry.kinds()}
+        return [*sorted(where), self.partial_path(job_id)]
 
     def remove_files(self, job_id: str) -> None:
         for path in self.files_of(job_id):
@@ -313,6 +310,19 @@ class JobStore:
                 path.unlink(missing_ok=True)
                 removed += 1
         return removed
+
+    @staticmethod
+    def location(data_dir: str | Path, kind: registry.JobKind, job_id: str) -> Path:
+        """Where a job of ``kind`` keeps its result under ``data_dir``: the folder
+        ``<folder>/<id>`` or the file ``results/<id><suffix>`` (its kind's ResultFiles)."""
+        files = kind.result
+        if files.folder is not None:
+            return Path(data_dir) / files.folder / job_id
+        return Path(data_dir) / "results" / f"{job_id}{files.suffix}"
+
+    def result_location(self, kind: registry.JobKind, job_id: str) -> Path:
+        """Where a job of ``kind`` keeps its result (:meth:`location`)."""
+        return self.location(self.data_dir, kind, job_id)
 
     def result_path(self, job_id: str) -> Path:
         return self.results / f"{job_id}.npz"

@@ -4,16 +4,17 @@ functions that build them from store rows."""
 from __future__ import annotations
 
 import time
-from typing import Literal
+from collections.abc import Callable
+from typing import Any, Literal
 
-from pydantic import BaseModel, Field
+from pydantic import BaseModel, Field, create_model
+
+from ropearm.jobs import registry
 
 from .schemas import ANSWERED, PlanSummary, SimulationSummary, SweepSummary
 
 Status = Literal["queued", "running", "succeeded", "failed", "cancelled"]
 PlanStage = Literal["build", "plan", "replay"]
-#: collection URL of each job kind that has one
-COLLECTIONS = {"simulation": "simulations", "sweep": "sweeps", "plan": "plans"}
 
 
 class JobView(BaseModel):
@@ -135,8 +136,39 @@ class PlanList(BaseModel):
     items: list[PlanView]
 
 
+#: the status of a job of a kind without a view of its own (a kind registered by a module of
+#: one's own): a :class:`JobView` without the simulated time, of any kind, its summary the
+#: kind's figures
+KindJobView = create_model(
+    "KindJobView",
+    __config__=ANSWERED,
+    __doc__="The status of a job of a kind without a view of its own (every key always "
+    "there; null where it says so). Times are Unix seconds (UTC).",
+    **{
+        name: (info.annotation, info)
+        for name, info in JobView.model_fields.items()
+        if name not in ("kind", "sim_time_s", "t_end_s", "summary")
+    },
+    kind=(str, Field(description="the job's kind")),
+    summary=(dict[str, Any] | None, Field(None, description="the job's figures, once done")),
+)
+
+
+class KindJobList(JobList):
+    items: list[KindJobView]
+
+
+def collection_of(kind: str) -> str:
+    """The URL segment of a kind's collection (``/v1/<collection>``; ``jobs`` for a kind
+    without one)."""
+    try:
+        return registry.get(kind).collection or "jobs"
+    except ValueError:  # a stored job of a kind this server no longer knows
+        return "jobs"
+
+
 def job_url(base_url: str, job: dict) -> str:
-    return f"{base_url.rstrip('/')}/v1/{COLLECTIONS.get(job['kind'], 'jobs')}/{job['id']}"
+    return f"{base_url.rstrip('/')}/v1/{collection_of(job['kind'])}/{job['id']}"
 
 
 def _eta(job: dict, progress: float) -> float | None:
@@ -197,4 +229,15 @@ def plan_view(job: dict, base_url: str) -> dict:
     }
 
 
+def kind_view(job: dict, base_url: str) -> dict:
+    """The :class:`KindJobView` of a store row."""
+    return _common(job, base_url)
+
+
+#: the status view of each kind that has one of its own (the others: :func:`kind_view`)
 VIEWS = {"simulation": simulation_view, "sweep": sweep_view, "plan": plan_view}
+
+
+def view_of(kind: str) -> Callable[[dict, str], dict]:
+    """The function that builds the status view of a job of ``kind``."""
+    return VIEWS.get(kind, kind_view)

@@ -11,7 +11,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 import ropearm
-from ropearm.dynamics.symbolic import group_matrix
+from ropearm.dynamics.topology import group_matrix
 from ropearm.linearize import StateSpace, available_outputs, from_local, linearize, to_local
 from ropearm.modal import mass_matrix, modal_analysis
 from ropearm.sim.state import example2_inputs

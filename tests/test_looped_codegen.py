@@ -18,18 +18,18 @@ from fmpy import simulate_fmu
 import ropearm
 from ropearm.codegen.compile import FLAGS
 from ropearm.dynamics.topology import LOOPED_ABOVE, Topology, automatic_codegen
+from ropearm.enums import ELASTIC_FORMULATION, VARIANT_FORMULATIONS
 from ropearm.fmu import build_fmu
 from ropearm.model import preset
 from ropearm.model.presets import rope_arm
 from ropearm.sim.state import example1_state
 
 REL = 1e-12
+#: every variant with each of its formulations (None: the elastic variant's only one)
 VARIANTS = [
-    ("elastic", None),
-    ("rigid-connecting", "reduced"),
-    ("rigid-connecting", "expansion"),
-    ("rigid", "reduced"),
-    ("rigid", "expansion"),
+    (variant, None if f == ELASTIC_FORMULATION else f)
+    for variant, formulations in VARIANT_FORMULATIONS.items()
+    for f in formulations
 ]
 
 

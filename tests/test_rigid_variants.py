@@ -9,7 +9,7 @@ import pytest
 from test_rigid_body_vs_pinocchio import pinocchio_model, rel_err, to_pinocchio
 
 import ropearm
-from ropearm.dynamics.symbolic import constraint_matrix, group_matrix
+from ropearm.dynamics.topology import constraint_matrix, group_matrix
 from ropearm.model import preset
 from ropearm.sim.state import EXAMPLE1_STATE, example2_inputs, full_joint_values
 

@@ -8,6 +8,7 @@ condition (the journal's length, the scheduler's workers) against a deadline.
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import json
 import math
 import os
@@ -21,9 +22,9 @@ from pathlib import Path
 
 import pytest
 
+from ropearm.jobs import registry
 from ropearm.model import ModelError
 from ropearm.sweep import load_spec, load_study, read_table, run_sweep, sweep_status
-from ropearm.sweep import tasks as sweep_tasks
 from ropearm.sweep.table import JOURNAL, Journal
 
 pytest.importorskip("distributed")
@@ -406,20 +407,26 @@ def test_cli_rejects_a_bad_spec_naming_the_field(tmp_path):
 
 
 # ------------------------------------------------------------------ retries and statuses
+def with_sweep_figures(kind: str, figures_of) -> registry.JobKind:
+    """``kind`` as registered, with its sweep figures computed by ``figures_of``."""
+    base = registry.get(kind)
+    return dataclasses.replace(base, sweep=dataclasses.replace(base.sweep, figures_of=figures_of))
+
+
 def test_failed_tasks_are_retried_then_recorded(tmp_path, monkeypatch):
-    real = sweep_tasks._modal
+    real = registry.get("modal")
     calls: dict[float, int] = {}
 
-    def flaky(model, job):
+    def flaky(model, spec, job, max_steps):
         k = job["kc_scale"]
         calls[k] = calls.get(k, 0) + 1
         if k == 2.0:
             raise RuntimeError("always broken")
         if k == 3.0 and calls[k] == 1:
             raise OSError("transient")
-        return real(model, job)
+        return real.sweep.figures_of(model, spec, job, max_steps)
 
-    monkeypatch.setattr(sweep_tasks, "_modal", flaky)
+    monkeypatch.setitem(registry._KINDS, "modal", with_sweep_figures("modal", flaky))
     spec = {**modal_spec(), "parameters": [{"path": "kc_scale", "values": [1.0, 2.0, 3.0]}]}
     res = run_sweep(spec, tmp_path / "o", scheduler="serial", retries=2)
     rows = {r["kc_scale"]: r for r in res.rows()}
@@ -436,7 +443,7 @@ def test_failed_tasks_are_retried_then_recorded(tmp_path, monkeypatch):
     assert rows[2.0]["error"].startswith("RuntimeError: always broken")
     assert calls[2.0] == 3
     # --retry-failed on resume runs the failed one again, and only it
-    monkeypatch.setattr(sweep_tasks, "_modal", real)
+    monkeypatch.setitem(registry._KINDS, "modal", real)
     again = run_sweep(spec, tmp_path / "o", scheduler="serial", resume=True, retry_failed=True)
     assert again.executed == 1 and again.counts["succeeded"] == 3
 
@@ -495,21 +502,24 @@ def run_plot(out: Path) -> Path:
 
 
 CRASH_PRELOAD = """
+import dataclasses
 import os
 
-import ropearm.sweep.tasks as tasks
+from ropearm.jobs import registry
 
-_real = getattr(tasks._modal, "real", tasks._modal)  # the preload may run twice
+_kind = registry.get("modal")
+_real = getattr(_kind.sweep.figures_of, "real", _kind.sweep.figures_of)  # may run twice
 
 
-def _crash_on_two(model, job):
+def _crash_on_two(model, spec, job, max_steps):
     if job["kc_scale"] == 2.0:
         os._exit(17)  # a hard crash of the worker process, as a segfault would be
-    return _real(model, job)
+    return _real(model, spec, job, max_steps)
 
 
 _crash_on_two.real = _real
-tasks._modal = _crash_on_two
+_sweep = dataclasses.replace(_kind.sweep, figures_of=_crash_on_two)
+registry.register(dataclasses.replace(_kind, sweep=_sweep), replace=True)
 """
 
 

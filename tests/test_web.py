@@ -189,7 +189,7 @@ def test_mode_shapes_and_their_frames(loaded):
     from ropearm.web.modes import compute_modes, mode_frames
     from scipy.spatial.transform import Rotation
 
-    from ropearm.dynamics.symbolic import group_matrix
+    from ropearm.dynamics.topology import group_matrix
     from ropearm.modal import modal_analysis
     from ropearm.sim.state import initial_state
 

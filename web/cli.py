@@ -135,7 +135,8 @@ def _main(argv: list[str] | None, stop: threading.Event) -> int:
     try:
         _check_args(args)
         from .plan_files import is_plan_path, load_plan
-        from .sources import FileSource, PlanSource, load_result
+        from .result_files import load_result
+        from .sources import FileSource, PlanSource
 
         is_plan = is_plan_path(args.result)
         loaded = load_plan(args.result, "PLAN") if is_plan else load_result(args.result, "RESULT")

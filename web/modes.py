@@ -74,7 +74,7 @@ def compute_modes(desc: ModelDescription) -> list[Mode]:
 @functools.lru_cache(maxsize=8)
 def _compute(key: str) -> tuple[Mode, ...]:
     import ropearm
-    from ropearm.dynamics.symbolic import group_matrix
+    from ropearm.dynamics.topology import group_matrix
     from ropearm.modal import modal_analysis
 
     desc = ModelDescription.from_dict(json.loads(key))

@@ -8,6 +8,8 @@ from typing import Any
 
 import numpy as np
 
+from ropearm.enums import VARIANTS
+
 from . import modes as modes_mod
 from .run import LoadedRun
 from .tab import TabHost
@@ -75,9 +77,7 @@ class ModesTab:
                 "**State space** (A, B, C, D at the straight arm at rest, exact, with the "
                 "names and units of every state, input and output)"
             )
-            self.ss_variant = gui.add_dropdown(
-                "Variant", ("elastic", "rigid-connecting", "rigid"), initial_value="elastic"
-            )
+            self.ss_variant = gui.add_dropdown("Variant", VARIANTS, initial_value="elastic")
             self.ss_format = gui.add_dropdown("Format", SS_FORMATS, initial_value=".mat")
             button = gui.add_button("Download state space", icon="download")
             button.on_click(lambda _e: self._download_state_space())

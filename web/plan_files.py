@@ -22,7 +22,7 @@ from typing import Any
 from ropearm.plan.files import PLAN_FILE, REPLAY_FILES, is_plan_document
 from ropearm.sim.result import SimulationResult
 
-from .sources import check_result_file, load_result
+from .result_files import check_result_file, load_result
 
 LAYOUT = f"a plan directory holds {PLAN_FILE}, {REPLAY_FILES['plan']} and {REPLAY_FILES['naive']}"
 

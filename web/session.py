@@ -24,7 +24,7 @@ import html
 import threading
 import time
 from collections.abc import Iterator
-from typing import TYPE_CHECKING, Any
+from typing import Any, Protocol
 
 from .camera import follow_pose, pose_around
 from .export_tab import ExportTab
@@ -39,9 +39,6 @@ from .run import LoadedRun
 from .scene import ArmScene, add_reference
 from .sources import FINISHED
 
-if TYPE_CHECKING:
-    from .app import Viewer
-
 ICON = {
     "Playback": "player-play",
     "Modes": "wave-sine",
@@ -52,10 +49,44 @@ CAMERA_VIEWS = {"Side": "side", "Top": "top"}  # a camera button: its preset (el
 NO_JOBS = "(no jobs yet)"
 
 
+class SessionHost(Protocol):
+    """The viewer as its sessions see it (implemented by :class:`~ropearm.web.app.Viewer`,
+    which makes the sessions: this module never imports it).
+
+    ``multi_job``: whether the page shows the job list (a source of several jobs).
+    """
+
+    multi_job: bool
+
+    def job(self, job_id: str) -> dict[str, Any] | None:
+        """The job ``job_id`` of the last job list (None if it is not there)."""
+        ...
+
+    def job_version(self, job: dict[str, Any] | None) -> tuple | None:
+        """What changes while a job runs (status, progress, simulated time)."""
+        ...
+
+    def job_label(self, job: dict[str, Any]) -> str:
+        """The job's entry in the job list."""
+        ...
+
+    def job_id_of_label(self, label: str) -> str | None:
+        """The job of an entry of the job list."""
+        ...
+
+    def load_run(self, job_id: str) -> LoadedRun | PlanRun | None:
+        """The loaded run of a job (None if it has none yet)."""
+        ...
+
+    def poll(self) -> None:
+        """Read the job list again (and tell every session)."""
+        ...
+
+
 class Session:
     """One browser tab: its scene, GUI and playback clock (all calls under ``self.lock``)."""
 
-    def __init__(self, viewer: Viewer, client: Any) -> None:
+    def __init__(self, viewer: SessionHost, client: Any) -> None:
         self.viewer = viewer
         self.client = client
         self.lock = threading.RLock()

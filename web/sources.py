@@ -12,17 +12,15 @@ viewer shows as two arms.
 
 from __future__ import annotations
 
-import os
 import threading
-import zipfile
 from collections.abc import Callable
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
+from typing import Any, Protocol, runtime_checkable
 
 from ropearm.sim.result import SimulationResult
 
-if TYPE_CHECKING:
-    from .plan_files import PlanReplays
+from .plan_files import PlanReplays, check_plan, load_plan, plan_files, plan_stamp
+from .result_files import check_result_file, load_result
 
 POLL_S = 2.0
 FINISHED = ("succeeded", "failed", "cancelled")
@@ -43,47 +41,6 @@ class JobSource(Protocol):
     def list_jobs(self) -> list[dict[str, Any]]: ...
 
     def load(self, job_id: str) -> SimulationResult | PlanReplays | None: ...
-
-
-def check_result_file(path: str | Path, what: str = "RESULT") -> Path:
-    """``path`` if it is a readable ropearm result (``.npz`` with metadata), else a
-    :class:`ValueError` naming ``what``."""
-    p = Path(path)
-    if not p.exists():
-        raise ValueError(f"{what}: no such file: {str(p)!r}")
-    if not p.is_file():
-        raise ValueError(f"{what}: not a file: {str(p)!r}")
-    if not os.access(p, os.R_OK):
-        raise ValueError(f"{what}: cannot read {str(p)!r} (permission denied)")
-    if not zipfile.is_zipfile(p):
-        raise ValueError(
-            f"{what}: {str(p)!r} is not a ropearm result (.npz file written by "
-            "`ropearm simulate --out` or SimulationResult.save)"
-        )
-    try:
-        with zipfile.ZipFile(p) as z:
-            names = set(z.namelist())
-    except (OSError, zipfile.BadZipFile) as exc:
-        raise ValueError(f"{what}: cannot read {str(p)!r}: {exc}") from exc
-    missing = {"times.npy", "states.npy", "outputs.npy", "metadata.npy"} - names
-    if missing:
-        raise ValueError(
-            f"{what}: {str(p)!r} is an .npz file but not a ropearm result "
-            f"(missing {sorted(m[:-4] for m in missing)})"
-        )
-    return p
-
-
-def load_result(path: str | Path, what: str = "RESULT") -> SimulationResult:
-    """Load a result file with errors that name ``what``."""
-    p = check_result_file(path, what)
-    try:
-        res = SimulationResult.load(p)
-        res.layouts()
-        res.model_description()
-    except Exception as exc:
-        raise ValueError(f"{what}: {str(p)!r} is not a valid ropearm result: {exc}") from exc
-    return res
 
 
 class FileSource:
@@ -120,8 +77,6 @@ class PlanSource:
     ``what`` and the path)."""
 
     def __init__(self, path: str | Path, what: str = "PLAN") -> None:
-        from .plan_files import check_plan, plan_files
-
         directory, _doc = check_plan(path, what)
         self.path = directory.resolve()
         self.document = plan_files(path, what)[1].resolve()  # plan.json, or as given
@@ -145,8 +100,6 @@ class PlanSource:
         ]
 
     def load(self, job_id: str) -> PlanReplays | None:
-        from .plan_files import load_plan, plan_stamp
-
         if job_id != self.job_id:
             return None
         with self._lock:
@@ -217,8 +170,6 @@ class ResultFilesSource:
         return None
 
     def _load_plan(self, directory: Path) -> PlanReplays | None:
-        from .plan_files import load_plan, plan_stamp
-
         stamp = plan_stamp(directory)
         if stamp is None:
             return None  # not all written yet

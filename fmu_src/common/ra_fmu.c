@@ -42,7 +42,7 @@ struct RaFmu {
   long long k;             /* steps on the internal grid since t_start */
   int on_grid;             /* t == t_start + k h */
   double h;                /* internal step (s) */
-  int method;              /* 0 rk4, 1 implicit midpoint */
+  int method;              /* a RaMethod (ra_fmu_kinds.h) */
   int y_dirty, d_dirty;
   int terminated;
   int warned_grid;
@@ -394,7 +394,7 @@ RaStatus ra_do_step(RaFmu* m, double t, double h) {
   double t_stop = t0;
   int status;
 #if RA_HAS_JVP
-  if (m->method == 1) {
+  if (m->method == RA_METHOD_IMPLICIT_MIDPOINT) {
     long stats[2] = {0, 0};
     status = ropearm_integrate_implicit(m->p, m->d, m->x, t0, step, 1, n, m->sig, RA_SIG_LEN,
                                         RA_NROPES, NULL, 0, NULL, 1e-10, 1e-10, 8,

@@ -5,11 +5,27 @@ from __future__ import annotations
 import argparse
 import importlib
 import json
+import os
 import sys
 from pathlib import Path
 from typing import Any
 
+from ..enums import (
+    CODEGEN_CHOICES,
+    EXPLICIT_METHODS,
+    FMU_METHOD_NAMES,
+    FORMULATIONS,
+    MODAL_VARIANTS,
+    SIMULATION_METHODS,
+    VARIANTS,
+)
 from ..model.errors import ModelError
+
+
+def _one_of(names: tuple[str, ...], default: str) -> str:
+    """``a, b (default) or c``: the help text of a list of choices."""
+    shown = [f"{n} (default)" if n == default else n for n in names]
+    return ", ".join(shown[:-1]) + " or " + shown[-1]
 
 
 def print_json(obj: Any) -> None:
@@ -303,6 +319,42 @@ def cmd_linearize(args: argparse.Namespace) -> int:
     return 0
 
 
+def job_spec(text: str | None) -> dict[str, Any]:
+    """The fields of ``ropearm job``'s SPEC: JSON text, or a JSON file's path (none: {})."""
+    if text is None:
+        return {}
+    stripped = text.strip()
+    spec = json.loads(stripped) if stripped.startswith("{") else _load_json(text, "SPEC")
+    if not isinstance(spec, dict):
+        raise ModelError("SPEC", "must be a JSON object (the fields of the job)")
+    return spec
+
+
+def cmd_job(args: argparse.Namespace) -> int:
+    """``ropearm job KIND [SPEC] [--out PATH]``: a job of any registered kind, its spec as
+    JSON; ``--out`` is where its result goes (as the service keeps it)."""
+    from .. import jobs
+
+    kind = jobs.registry.get(args.kind)
+    try:
+        fields = job_spec(args.spec)
+    except json.JSONDecodeError as exc:
+        raise ModelError("SPEC", f"is not valid JSON: {exc}") from None
+    out = Path(args.out) if args.out else None
+    if out is None and kind.result.written_by_run:
+        raise ModelError("--out", f"a {kind.name} job writes its result: give its path")
+    outcome = run_job(kind.name, fields, args, out=out if kind.result.written_by_run else None)
+    if out is not None and kind.result.write is not None:
+        kind.result.write(outcome, out)
+    print_summary(outcome.summary, args.json)
+    if out is not None:
+        print(f"ropearm job: wrote {out}", file=sys.stderr)
+    if not outcome.ok:
+        print(f"ropearm job: {outcome.message}", file=sys.stderr)
+        return 3
+    return 0
+
+
 def cmd_report(args: argparse.Namespace) -> int:
     from ..report import write_report
 
@@ -366,7 +418,7 @@ def parser() -> argparse.ArgumentParser:
         g.add_argument("--model", metavar="FILE.json", help="model description file")
         sp.add_argument(
             "--codegen",
-            choices=["auto", "unrolled", "looped"],
+            choices=list(CODEGEN_CHOICES),
             default="auto",
             help="generated code: unrolled, looped or by size (default: auto; docs/codegen.md)",
         )
@@ -385,19 +437,17 @@ def parser() -> argparse.ArgumentParser:
     )
     s.add_argument(
         "--variant",
-        choices=["elastic", "rigid-connecting", "rigid"],
+        choices=list(VARIANTS),
         help="model variant (default: elastic; rigid for --example 2)",
     )
     s.add_argument(
         "--formulation",
-        choices=["reduced", "expansion"],
+        choices=list(FORMULATIONS),
         help="of the rigid variants: exact reduction (default) or multipliers",
     )
     s.add_argument("--dt", type=float, help="step (s); default 3e-4, 0.1 for --example 2")
     s.add_argument("--t-end", type=float, help="simulated time (s); default 1, 100 for --example 2")
-    s.add_argument(
-        "--method", default="rk4", help="euler, rk2, rk3, rk4 (default) or implicit-midpoint"
-    )
+    s.add_argument("--method", default="rk4", help=_one_of(SIMULATION_METHODS, "rk4"))
     s.add_argument("--decimation", type=int, help="keep every N-th step (10; 1 for the examples 2)")
     s.add_argument("--initial-state", metavar="FILE.json", help="initial state fields")
     s.add_argument("--inputs", metavar="FILE.json", help="input signals (drive laws, wrenches)")
@@ -413,7 +463,7 @@ def parser() -> argparse.ArgumentParser:
 
     s = sub.add_parser("modal", help="natural frequencies and mode shapes (paper Sec. 3)")
     model_args(s)
-    s.add_argument("--variant", default="elastic", choices=["elastic", "rigid-connecting"])
+    s.add_argument("--variant", default="elastic", choices=list(MODAL_VARIANTS))
     s.add_argument("--kc-scale", type=float, default=1.0, help="factor on K_cv (1)")
     s.add_argument("--kd-scale", type=float, default=1.0, help="factor on K_dv (1)")
     s.add_argument(
@@ -426,8 +476,8 @@ def parser() -> argparse.ArgumentParser:
 
     s = sub.add_parser("stability", help="explicit Runge-Kutta step bound (paper Sec. 4)")
     model_args(s)
-    s.add_argument("--method", default="rk4", help="euler, rk2, rk3 or rk4 (default)")
-    s.add_argument("--variant", default="elastic", choices=["elastic", "rigid-connecting"])
+    s.add_argument("--method", default="rk4", help=_one_of(EXPLICIT_METHODS, "rk4"))
+    s.add_argument("--variant", default="elastic", choices=list(MODAL_VARIANTS))
     s.add_argument(
         "--measure",
         action="store_true",
@@ -439,10 +489,15 @@ def parser() -> argparse.ArgumentParser:
     s = sub.add_parser("fmu", help="build an FMI 2.0 / 3.0 co-simulation FMU")
     s.add_argument("action", choices=["build"])
     model_args(s)
-    s.add_argument("--variant", default="elastic", choices=["elastic", "rigid-connecting", "rigid"])
-    s.add_argument("--formulation", choices=["reduced", "expansion"])
+    s.add_argument("--variant", default="elastic", choices=list(VARIANTS))
+    s.add_argument("--formulation", choices=list(FORMULATIONS))
     s.add_argument("--fmi", type=int, default=2, choices=[2, 3])
-    s.add_argument("--method", default="rk4", choices=["rk4", "implicit"])
+    s.add_argument(
+        "--method",
+        default="rk4",
+        choices=list(FMU_METHOD_NAMES),
+        help="the FMU's default integration method (implicit: implicit-midpoint)",
+    )
     s.add_argument(
         "--internal-step",
         type=float,
@@ -458,8 +513,8 @@ def parser() -> argparse.ArgumentParser:
 
     s = sub.add_parser("linearize", help="exact linear state space (A, B, C, D), by AD")
     model_args(s)
-    s.add_argument("--variant", default="elastic", choices=["elastic", "rigid-connecting", "rigid"])
-    s.add_argument("--formulation", choices=["reduced", "expansion"])
+    s.add_argument("--variant", default="elastic", choices=list(VARIANTS))
+    s.add_argument("--formulation", choices=list(FORMULATIONS))
     s.add_argument(
         "--outputs",
         help="comma-separated output names (default: group_bending,group_bending_rate,"
@@ -500,6 +555,20 @@ def parser() -> argparse.ArgumentParser:
     )
     s.set_defaults(func=cmd_export)
 
+    s = sub.add_parser(
+        "job",
+        help="run a job of any kind (the service's body as JSON; kinds of one's own too)",
+        description="Run a job of any registered kind through the job core: its spec is the "
+        "service's request body of that kind. Kinds of one's own: modules named in "
+        "ROPEARM_JOB_KINDS (docs/architecture.md).",
+    )
+    s.add_argument("kind", metavar="KIND", help="the job's kind (simulation, modal, ...)")
+    s.add_argument("spec", nargs="?", metavar="SPEC", help="the job as JSON text or a JSON file")
+    s.add_argument("-o", "--out", metavar="PATH", help="where the result goes")
+    s.add_argument("--json", action="store_true", help="print one JSON object")
+    s.add_argument("--no-progress", action="store_true", help="no progress bar")
+    s.set_defaults(func=cmd_job)
+
     for name, (_, text) in DELEGATED.items():
         sub.add_parser(name, help=f"{text} (see `ropearm {name} --help`)", add_help=False)
 
@@ -523,6 +592,15 @@ def parser() -> argparse.ArgumentParser:
     return p
 
 
+def load_job_kinds() -> None:
+    """The job kinds of one's own that ``ROPEARM_JOB_KINDS`` names (the built-in kinds come
+    with the job core)."""
+    if os.environ.get("ROPEARM_JOB_KINDS"):
+        from ..jobs import registry
+
+        registry.load_plugins()
+
+
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     if argv[:1] and argv[0] in DELEGATED:
@@ -530,6 +608,7 @@ def main(argv: list[str] | None = None) -> int:
         return int(module.main(argv[1:]) or 0)
     args = parser().parse_args(argv)
     try:
+        load_job_kinds()
         return int(args.func(args) or 0)
     except ModelError as exc:
         print(f"ropearm: error: {exc}", file=sys.stderr)

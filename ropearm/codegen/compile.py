@@ -40,6 +40,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
+from ..enums import CODEGEN_MODES
 from .cache import compiler
 
 _COMMON = ("-fPIC", "-fvisibility=hidden", "-fno-math-errno", "-fno-trapping-math")
@@ -95,8 +96,9 @@ def generated_kind(codegen: str, function: str = "ode") -> str:
     """The kind of source of the generated ``function`` (``derived``, ``ode``, ``outputs``,
     ``ode_jvp``) of a ``codegen`` mode (``unrolled`` or ``looped``,
     :attr:`~ropearm.dynamics.topology.Topology.codegen`)."""
-    if codegen not in ("unrolled", "looped"):
-        raise ValueError(f"codegen must be 'unrolled' or 'looped', got {codegen!r}")
+    if codegen not in CODEGEN_MODES:
+        modes = " or ".join(repr(m) for m in CODEGEN_MODES)
+        raise ValueError(f"codegen must be {modes}, got {codegen!r}")
     if codegen == "looped":
         return "generated-looped"
     return "generated-setup" if function == "derived" else "generated"

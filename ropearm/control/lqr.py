@@ -36,7 +36,7 @@ import numpy as np
 import scipy.linalg as sla
 
 from ..compiled import Model
-from ..dynamics.symbolic import group_matrix
+from ..dynamics.topology import group_matrix
 from ..linearize import StateSpace, linearize
 from ..model.errors import ModelError
 

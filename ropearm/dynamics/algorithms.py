@@ -17,6 +17,7 @@ import casadi as ca
 import numpy as np
 
 from . import spatial as sp
+from . import steps
 from .chain import Chain, ChainState
 
 SX = ca.SX
@@ -26,53 +27,37 @@ def _bias_wrenches(chain: Chain, cs: ChainState, fn: list, ff: list) -> tuple[li
     """``v x* I v - f_ext`` of every node (node coordinates, about the node origin)."""
     pn, pf = [], []
     for i in range(chain.n_nodes):
-        body = chain.inertia[i]
-        if body is None:
-            pn.append(-fn[i])
-            pf.append(-ff[i])
-        else:
-            hn, hf = body.times(cs.w[i], cs.v[i])
-            bn, bf = sp.cross_force(cs.w[i], cs.v[i], hn, hf)
-            pn.append(bn - fn[i])
-            pf.append(bf - ff[i])
+        bn, bf = steps.body_bias(chain.inertia[i], cs.w[i], cs.v[i], fn[i], ff[i])
+        pn.append(bn)
+        pf.append(bf)
     return pn, pf
 
 
 def aba(chain: Chain, cs: ChainState, fn: list, ff: list, tau: list) -> SX:
     """dv/dt of the whole system (platform linear, angular acceleration in the platform frame,
-    joint accelerations), for body wrenches ``(fn, ff)`` and joint forces ``tau``."""
+    joint accelerations), for body wrenches ``(fn, ff)`` and joint forces ``tau``: the
+    per-node steps of :mod:`.steps` (the looped kernels call the same ones)."""
     nodes, nn = chain.nodes, chain.n_nodes
     ia = [sp.ArticulatedInertia.of_body(chain.inertia[i]) for i in range(nn)]
     pn, pf = _bias_wrenches(chain, cs, fn, ff)
-    ua, ub, dd, uu = [None] * nn, [None] * nn, [None] * nn, [None] * nn
+    proj: list[steps.Projection | None] = [None] * nn
     for i in reversed(range(1, nn)):
         nd = nodes[i]
-        ax = nd.axis
-        ua[i], ub[i] = ia[i].times_axis(ax)
-        dd[i] = ua[i][ax]
-        uu[i] = tau[nd.joint] - pn[i][ax]
-        inv_d = 1.0 / dd[i]
-        projected = ia[i].minus_outer(ua[i], ub[i], inv_d)
-        gain = uu[i] * inv_d
-        cn, cf = projected.times(cs.cw[i], cs.cv[i])
-        n2 = pn[i] + cn + ua[i] * gain
-        f2 = pf[i] + cf + ub[i] * gain
-        ia[nd.parent] = ia[nd.parent] + projected.to_parent(cs.rj[i], nd.offset)
-        np_, fp_ = sp.force_to_parent(n2, f2, cs.rj[i], nd.offset)
-        pn[nd.parent] = pn[nd.parent] + np_
-        pf[nd.parent] = pf[nd.parent] + fp_
-    aw, av = ia[0].solve(-pn[0], -pf[0])
+        proj[i], ia_up, n_up, f_up = steps.aba_inward(
+            ia[i], pn[i], pf[i], nd.axis, tau[nd.joint], cs.cw[i], cs.cv[i], cs.rj[i], nd.offset
+        )
+        ia[nd.parent] = ia[nd.parent] + ia_up
+        pn[nd.parent] = pn[nd.parent] + n_up
+        pf[nd.parent] = pf[nd.parent] + f_up
+    aw, av = steps.aba_root(ia[0], pn[0], pf[0])
     acc_w, acc_v = [aw] + [None] * (nn - 1), [av] + [None] * (nn - 1)
     qdd = [None] * chain.top.n_joints
     for i in range(1, nn):
         nd = nodes[i]
-        wi, vi = sp.motion_to_child(acc_w[nd.parent], acc_v[nd.parent], cs.rj[i], nd.offset)
-        wi, vi = wi + cs.cw[i], vi + cs.cv[i]
-        qi = (uu[i] - ca.dot(ua[i], wi) - ca.dot(ub[i], vi)) / dd[i]
-        e = SX.zeros(3, 1)
-        e[nd.axis] = qi
-        acc_w[i], acc_v[i] = wi + e, vi
-        qdd[nd.joint] = qi
+        acc_w[i], acc_v[i], qdd[nd.joint] = steps.aba_outward(
+            acc_w[nd.parent], acc_v[nd.parent], cs.rj[i], nd.offset, cs.cw[i], cs.cv[i],
+            proj[i], nd.axis,
+        )  # fmt: skip
     return ca.vertcat(av, aw, *qdd)
 
 
@@ -90,13 +75,10 @@ def inverse_dynamics(
     acc_v = [zero if acc is None else acc[0:3]] + [None] * (nn - 1)
     for i in range(1, nn):
         nd = nodes[i]
-        wi, vi = sp.motion_to_child(acc_w[nd.parent], acc_v[nd.parent], cs.rj[i], nd.offset)
-        wi = wi + cs.cw[i]
-        if acc is not None:
-            e = SX.zeros(3, 1)
-            e[nd.axis] = acc[6 + nd.joint]
-            wi = wi + e
-        acc_w[i], acc_v[i] = wi, vi + cs.cv[i]
+        acc_w[i], acc_v[i] = steps.rnea_outward(
+            acc_w[nd.parent], acc_v[nd.parent], cs.rj[i], nd.offset, cs.cw[i], cs.cv[i],
+            nd.axis, None if acc is None else acc[6 + nd.joint],
+        )  # fmt: skip
     pn, pf = _bias_wrenches(chain, cs, fn, ff)
     for i in range(nn):
         body = chain.inertia[i]
@@ -106,10 +88,9 @@ def inverse_dynamics(
     gen = [None] * chain.top.n_joints
     for i in reversed(range(1, nn)):
         nd = nodes[i]
-        gen[nd.joint] = pn[i][nd.axis]
-        np_, fp_ = sp.force_to_parent(pn[i], pf[i], cs.rj[i], nd.offset)
-        pn[nd.parent] = pn[nd.parent] + np_
-        pf[nd.parent] = pf[nd.parent] + fp_
+        gen[nd.joint], n_up, f_up = steps.rnea_inward(pn[i], pf[i], nd.axis, cs.rj[i], nd.offset)
+        pn[nd.parent] = pn[nd.parent] + n_up
+        pf[nd.parent] = pf[nd.parent] + f_up
     return ca.vertcat(pf[0], pn[0], *gen) - ca.vertcat(SX.zeros(6, 1), *tau)
 
 

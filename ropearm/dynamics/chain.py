@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import casadi as ca
 
 from . import spatial as sp
+from . import steps
 from .derived import DerivedParameters
 from .topology import Topology
 
@@ -156,13 +157,13 @@ class Chain:
         for i, nd in enumerate(self.nodes[1:], start=1):
             rw.append(ca.mtimes(rw[nd.parent], rj[i]))
             pw.append(pw[nd.parent] + ca.mtimes(rw[nd.parent], nd.offset))
-            wi, vi = sp.motion_to_child(w[nd.parent], v[nd.parent], rj[i], nd.offset)
-            e = SX.zeros(3, 1)
-            e[nd.axis] = rates[nd.joint]
-            w.append(wi + e)
+            wi, vi, ci, di = steps.node_velocity(
+                w[nd.parent], v[nd.parent], rj[i], nd.offset, nd.axis, rates[nd.joint]
+            )
+            w.append(wi)
             v.append(vi)
-            cw.append(ca.cross(w[i], e))
-            cv.append(ca.cross(v[i], e))
+            cw.append(ci)
+            cv.append(di)
         return ChainState(rj, rw, pw, w, v, cw, cv)
 
     def velocities_relative_to_platform(self, rj: list, rates) -> tuple[list, list]:
@@ -172,10 +173,10 @@ class Chain:
         joint rates structurally as they do physically, not on the platform twist."""
         w, v = [SX.zeros(3, 1)], [SX.zeros(3, 1)]
         for i, nd in enumerate(self.nodes[1:], start=1):
-            wi, vi = sp.motion_to_child(w[nd.parent], v[nd.parent], rj[i], nd.offset)
-            e = SX.zeros(3, 1)
-            e[nd.axis] = rates[nd.joint]
-            w.append(wi + e)
+            wi, vi = steps.node_twist(
+                w[nd.parent], v[nd.parent], rj[i], nd.offset, nd.axis, rates[nd.joint]
+            )
+            w.append(wi)
             v.append(vi)
         return w, v
 

@@ -12,7 +12,7 @@
   The platform wrench acts at the platform frame origin, the tip wrench at the tip frame
   origin.
 * parameters ``p``: see :func:`parameter_layout`.
-* outputs ``y``: see :func:`output_layout`.
+* outputs ``y``: see :func:`output_layout` (declared in :mod:`.outputs`).
 """
 
 from __future__ import annotations
@@ -22,6 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .outputs import output_blocks
 from .topology import Topology
 
 
@@ -171,39 +172,9 @@ def parameter_layout(top: Topology) -> Layout:
 
 
 def output_layout(top: Topology) -> Layout:
-    """Diagnostic outputs.
-
-    ``body_position`` / ``body_rotation``: world origin and rotation (body to world, row
-    major) of the platform and every link; ``tip_*``: the tip frame; ``tension``: every
-    division of every rope, from the motor; ``rope_length``: current path length l(q);
-    ``group_bending``: total bending (alpha, beta) of every group, the sum over its joints
-    (rad); ``constraint_violation``: the
-    largest |theta_(k+1) - theta_k| (rad) and |rate difference| (rad/s) inside a group (the
-    residual of the rigid connecting constraint; zero when reduced);
-    ``kinetic_energy``, ``spring_energy`` (connecting ropes), ``rope_energy`` (driving ropes,
-    the exact potential of the frictionless force law; ``T_1 l`` for prescribed tensions) in
-    J; ``linear_momentum`` (world, kg*m/s); ``angular_momentum`` about the system's centre
-    of mass (world, kg*m^2/s); ``com`` the system's centre of mass (world, m).
-    """
-    nb = top.n_links + 1
-    return Layout(
-        (
-            ("body_position", (nb, 3)),
-            ("body_rotation", (nb, 9)),
-            ("tip_position", (3,)),
-            ("tip_rotation", (9,)),
-            ("tension", (top.n_divisions,)),
-            ("rope_length", (top.n_ropes,)),
-            ("group_bending", (top.n_groups, 2)),
-            ("constraint_violation", (2,)),
-            ("kinetic_energy", (1,)),
-            ("spring_energy", (1,)),
-            ("rope_energy", (1,)),
-            ("linear_momentum", (3,)),
-            ("angular_momentum", (3,)),
-            ("com", (3,)),
-        )
-    )
+    """Diagnostic outputs: the blocks declared in :data:`~ropearm.dynamics.outputs.OUTPUTS`
+    (name, shape, unit, frame and description of each), in its order."""
+    return Layout(output_blocks(top))
 
 
 def _inertia6(m) -> list[float]:

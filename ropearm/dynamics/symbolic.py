@@ -39,35 +39,14 @@ from .algorithms import aba, crba, crba_mapped, inverse_dynamics, rnea_bias
 from .chain import Chain, ChainState
 from .derived import DerivedParameters
 from .exports import ARG_NAMES, exported_functions, saddle_point_accelerations
+from .interface import SymbolicDynamics
 from .layout import input_layout, output_layout, parameter_layout, state_layout
+from .outputs import check_expressions
 from .rope_network import RopeForces, rope_forces
 from .ropes import connecting_springs, connecting_stiffness
-from .topology import Topology
+from .topology import Topology, constraint_matrix, group_matrix
 
 SX = ca.SX
-
-
-def constraint_matrix(top: Topology) -> np.ndarray:
-    """G of the connecting ropes: a row theta_i1 - theta_i0 per coupled pair
-    (:meth:`Topology.coupled_pairs`) over the velocity coordinates of the full formulation.
-    It is the rigid-connecting constraint Jacobian and the paper's J_theta."""
-    pairs = top.coupled_pairs()
-    g = np.zeros((len(pairs), 6 + top.n_joints))
-    for row, (_grp, i0, i1) in enumerate(pairs):
-        g[row, 6 + i1] = 1.0
-        g[row, 6 + i0] = -1.0
-    return g
-
-
-def group_matrix(top: Topology) -> np.ndarray:
-    """T with v_full = T v_reduced (every joint of group g moves with the group's angles)."""
-    t = np.zeros((6 + top.n_joints, 6 + 2 * top.n_groups))
-    t[:6, :6] = np.eye(6)
-    for g, links in enumerate(top.group_links()):
-        for k in links:
-            for axis in (0, 1):
-                t[6 + 2 * k + axis, 6 + 2 * g + axis] = 1.0
-    return t
 
 
 @dataclass
@@ -137,8 +116,9 @@ def reduced_accelerations(top: Topology, chain: Chain, cs: ChainState, bias: SX)
     return ca.vertcat(*sp.cholesky_solve(m_r, rhs))
 
 
-class SymbolicModel:
-    """Symbols, expressions and CasADi functions of one topology (and variant)."""
+class SymbolicModel(SymbolicDynamics):
+    """Symbols, expressions and CasADi functions of one topology (and variant), unrolled
+    (the :class:`~ropearm.dynamics.interface.SymbolicDynamics` of an unrolled topology)."""
 
     def __init__(self, top: Topology) -> None:
         self.top = top
@@ -349,7 +329,8 @@ class SymbolicModel:
         )
 
     def _outputs(self, spring_energy: SX) -> SX:
-        """The output vector y in the order of :func:`output_layout`."""
+        """The output vector y: every block declared in
+        :data:`~ropearm.dynamics.outputs.OUTPUTS`, in the order of :func:`output_layout`."""
         chain, cs, top = self.chain, self.chain_state, self.top
         last, nodes = chain.last, diag.body_nodes(chain)
         blocks = {
@@ -368,6 +349,7 @@ class SymbolicModel:
             "angular_momentum": [self.angular_momentum],
             "com": [self.com],
         }
+        check_expressions(blocks, "SymbolicModel")
         parts = []
         for name, shape in self.y_layout.blocks:
             block = ca.vertcat(*blocks[name]) if blocks[name] else SX(0, 1)
@@ -407,7 +389,8 @@ class SymbolicModel:
         return ca.substitute(expr, self.d, self.d_expr)
 
     def analysis_functions(self) -> dict[str, ca.Function]:
-        """Functions of (x, u, p) for analysis and tests (evaluated by CasADi)."""
+        """Functions of (x, u, p) for analysis and tests (evaluated by CasADi); the
+        expansion formulation's ``xdot`` and ``qdd`` are MX functions around its ODE."""
         args, names = [self.x, self.u, self.p], ["x", "u", "p"]
         sub = self.with_derived
         exprs = {
@@ -420,4 +403,20 @@ class SymbolicModel:
         if self.xdot is not None:
             exprs["xdot"] = sub(self.xdot)
             exprs["qdd"] = sub(self.qdd)
-        return {k: ca.Function(f"ropearm_{k}", args, [e], names, [k]) for k, e in exprs.items()}
+        out = {k: ca.Function(f"ropearm_{k}", args, [e], names, [k]) for k, e in exprs.items()}
+        if self.xdot is None:
+            out.update(self._expansion_analysis())
+        return out
+
+    def _expansion_analysis(self) -> dict[str, ca.Function]:
+        """``ropearm_xdot`` and ``ropearm_qdd`` of (x, u, p) for the expansion formulation:
+        its ODE (MX) with the derived parameters computed from p."""
+        derived = ca.Function("ropearm_derived", [self.p], [self.d_expr])
+        x, u, p = (ca.MX.sym(n, s.shape) for n, s in zip("xup", (self.x, self.u, self.p),
+                                                         strict=True))  # fmt: skip
+        xdot = self._expansion_ode()(x, u, p, derived(p))
+        values = {"xdot": xdot, "qdd": xdot[self.top.nq :]}
+        return {
+            k: ca.Function(f"ropearm_{k}", [x, u, p], [v], ["x", "u", "p"], [k])
+            for k, v in values.items()
+        }

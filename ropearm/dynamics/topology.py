@@ -7,6 +7,11 @@ each contact point and its elasticity law (:class:`ElasticityLaw`: the generated
 the chosen law only), whether capstan friction is compiled in, and the model variant with its
 formulation (``elastic``/``aba``, ``rigid-connecting`` or ``rigid`` with ``reduced`` or
 ``expansion``).
+
+Beside it, the plain matrices and checks that need only the topology:
+:func:`constraint_matrix` and :func:`group_matrix` (the connecting ropes' constraint and the
+reduction to group coordinates) and :func:`looped_routing_problem` (whether the looped code
+can express the rope routing). This module imports nothing of the code generation.
 """
 
 from __future__ import annotations
@@ -17,20 +22,16 @@ import itertools
 import json
 from dataclasses import dataclass
 
+import numpy as np
+
+from ..enums import CODEGEN_MODES, ELASTIC_FORMULATION, VARIANTS
+from ..enums import VARIANT_FORMULATIONS as FORMULATIONS
 from ..model.description import ELASTICITY_LAWS, ElasticityLaw, ModelDescription
 
-VARIANTS = ("elastic", "rigid-connecting", "rigid")
-CODEGEN_MODES = ("unrolled", "looped")
 #: the automatic choice loops above this many velocity coordinates plus rope divisions: the
 #: unrolled code is faster below it (benchmarks/bench_scale.py), the looped one builds in
 #: seconds at any size
 LOOPED_ABOVE = 1000
-
-FORMULATIONS = {
-    "elastic": ("aba",),
-    "rigid-connecting": ("reduced", "expansion"),
-    "rigid": ("reduced", "expansion"),
-}
 
 
 @dataclass(frozen=True, slots=True)
@@ -45,7 +46,7 @@ class Topology:
     rope_bodies: tuple[tuple[int, ...], ...]
     capstan: bool = False
     variant: str = "elastic"
-    formulation: str = "aba"
+    formulation: str = ELASTIC_FORMULATION
     jacobian: bool = False
     laws: tuple[ElasticityLaw, ...] | None = None
     codegen: str = "unrolled"
@@ -124,8 +125,6 @@ class Topology:
         """This topology with code generation mode ``codegen`` (checked: the looped mode
         needs rope routes that go outwards one body at a time)."""
         if codegen == "looped":
-            from .looped.indexing import looped_routing_problem
-
             problem = looped_routing_problem(self)
             if problem:
                 raise ValueError(f"codegen: {problem}")
@@ -215,8 +214,42 @@ class Topology:
 def automatic_codegen(top: Topology) -> str:
     """``looped`` for arms above :data:`LOOPED_ABOVE` velocity coordinates plus rope
     divisions whose routing it can express, ``unrolled`` otherwise."""
-    from .looped.indexing import looped_routing_problem
-
     if top.nv + top.n_divisions > LOOPED_ABOVE and looped_routing_problem(top) is None:
         return "looped"
     return "unrolled"
+
+
+def constraint_matrix(top: Topology) -> np.ndarray:
+    """G of the connecting ropes: a row theta_i1 - theta_i0 per coupled pair
+    (:meth:`Topology.coupled_pairs`) over the velocity coordinates of the full formulation.
+    It is the rigid-connecting constraint Jacobian and the paper's J_theta."""
+    pairs = top.coupled_pairs()
+    g = np.zeros((len(pairs), 6 + top.n_joints))
+    for row, (_grp, i0, i1) in enumerate(pairs):
+        g[row, 6 + i1] = 1.0
+        g[row, 6 + i0] = -1.0
+    return g
+
+
+def group_matrix(top: Topology) -> np.ndarray:
+    """T with v_full = T v_reduced (every joint of group g moves with the group's angles)."""
+    t = np.zeros((6 + top.n_joints, 6 + 2 * top.n_groups))
+    t[:6, :6] = np.eye(6)
+    for g, links in enumerate(top.group_links()):
+        for k in links:
+            for axis in (0, 1):
+                t[6 + 2 * k + axis, 6 + 2 * g + axis] = 1.0
+    return t
+
+
+def looped_routing_problem(top: Topology) -> str | None:
+    """Why the looped code cannot express the rope routing of ``top`` (None if it can): it
+    needs every division inside one body or from a body to the next one outwards."""
+    for r, bodies in enumerate(top.rope_bodies):
+        for b0, b1 in itertools.pairwise(bodies):
+            if b1 not in (b0, b0 + 1):
+                return (
+                    f"rope {r}: a division from body {b0} to body {b1}; the looped code "
+                    "needs routes that go outwards one body at a time"
+                )
+    return None

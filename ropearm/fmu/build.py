@@ -27,7 +27,8 @@ from ..codegen.cache import cache_dir
 from ..codegen.compile import Job, Progress, compile_objects, generated_kind, link_shared
 from ..codegen.scratch import clean_abandoned, scratch_dir
 from ..compiled import Model
-from .sources import fmu_source_dir
+from ..enums import FMU_METHOD_ALIASES, IMPLICIT_METHODS, fmu_method
+from .sources import fmu_source_dir, method_codes
 from .structure import Dependencies, dependencies
 from .units import BASE_UNITS, DISPLAY_UNITS, check_unit
 from .variables import Variable, variables
@@ -39,7 +40,14 @@ LOG_CATEGORIES = (
     ("logStatusFatal", "fatal errors"),
     ("logAll", "every message"),
 )
-METHODS = {"rk4": 0, "implicit": 1}
+#: the FMU's integration methods, by name and alias (``implicit``: ``implicit-midpoint``), and
+#: their codes: read from ``fmu_src/common/ra_fmu_kinds.h`` (``RaMethod``), which C uses, and
+#: checked against :class:`ropearm.enums.FmuMethodCode` here, at import
+METHOD_CODES: dict[str, int] = method_codes()
+METHODS: dict[str, int] = {
+    **METHOD_CODES,
+    **{alias: METHOD_CODES[name] for alias, name in FMU_METHOD_ALIASES.items()},
+}
 
 
 def fmi_headers() -> Path:
@@ -395,14 +403,18 @@ def build_fmu(
     internal_step: float | None = None,
     progress=None,
 ) -> Path:
-    """Write the FMU of ``model`` to ``out`` (cached by content: a rebuild is a copy)."""
+    """Write the FMU of ``model`` to ``out`` (cached by content: a rebuild is a copy).
+    ``method``: ``rk4`` or ``implicit-midpoint`` (alias ``implicit``), the FMU's default
+    integration method (:data:`METHODS`)."""
     from ..model.errors import ModelError
 
     if fmi not in (2, 3):
         raise ModelError("fmi", f"must be 2 or 3, got {fmi!r}")
-    if method not in METHODS:
-        raise ModelError("method", f"must be one of {sorted(METHODS)}, got {method!r}")
-    if method == "implicit":
+    try:
+        method = fmu_method(method)  # the canonical name: an alias builds the same FMU
+    except ValueError as exc:
+        raise ModelError("method", str(exc)) from None
+    if method in IMPLICIT_METHODS:
         if model.formulation == "expansion":
             raise ModelError(
                 "method", "implicit needs the reduced formulation of the rigid variants"

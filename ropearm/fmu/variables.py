@@ -3,15 +3,24 @@
 Names are structured (``rope[3].tension``) with 0-based indices, as everywhere in ropearm.
 Every variable maps to a slot of the C core (``fmu_src/common/ra_fmu.c``): a parameter
 entry, an initial-state entry, an input channel, a state entry or an output entry.
+
+The variables are declaration tables and a little generic code: the tunable parameters
+(:data:`ROPE_PARAMETERS`, :data:`ROPE_FRICTION`, :data:`GROUP_PARAMETERS`), the inputs
+(:data:`ROPE_INPUTS`, :data:`WRENCH_INPUTS`), the state outputs (:data:`STATE_OUTPUTS`) and
+the outputs of ``ropearm_outputs``, whose FMU views are part of their declarations in
+:data:`ropearm.dynamics.outputs.OUTPUTS`. The value reference of a variable is its position
+in :func:`variables`.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 
 from ..compiled import Model
+from ..dynamics.outputs import FmuOutput, OutputDecl, fmu_outputs
 from .sources import variable_kinds
 from .units import DIMENSIONLESS
 
@@ -52,15 +61,81 @@ class Variable:
         return self.variability == "tunable"
 
 
+# ---------------------------------------------------------------------- declarations
+@dataclass(frozen=True)
+class Scalar:
+    """A variable per rope or per group (``name``, ``description``: format templates of
+    ``r`` or ``g``, the index, and ``rope_name``); ``block``: the parameter or input block it
+    sets (entry: the index); ``start``: the attribute of the rope (of the group's connecting
+    rope) that is its start value, or a number; ``max``: a number or a function of the rope."""
+
+    name: str
+    block: str
+    unit: str
+    description: str
+    start: str | float
+    min: float
+    max: float | Callable
+
+
+#: tunable parameters of every driving rope (in this order, rope by rope)
+ROPE_PARAMETERS = (
+    Scalar("rope[{r}].youngs_modulus", "ropes.youngs_modulus", "Pa",
+           "Young's modulus of driving rope {rope_name}", "youngs_modulus_pa", 1e3, 1e13),
+    Scalar("rope[{r}].pretension", "ropes.pretension", "N",
+           "pretension of {rope_name} at the straight arm", "pretension_n", 0.0,
+           lambda rope: 0.5 * rope.axial_stiffness_n),
+)  # fmt: skip
+#: with capstan friction: one coefficient for every hole of a rope (a parameter range)
+ROPE_FRICTION = Scalar(
+    "rope[{r}].friction", "ropes.friction", DIMENSIONLESS,
+    "capstan friction coefficient of every hole of {rope_name}", 0.0, 0.0, 2.0,
+)  # fmt: skip
+#: tunable parameters of every group's connecting ropes (in this order, group by group)
+GROUP_PARAMETERS = (
+    Scalar("group[{g}].youngs_modulus", "groups.youngs_modulus", "Pa",
+           "Young's modulus of the connecting ropes of group {g}", "youngs_modulus_pa", 0.0,
+           1e13),
+    Scalar("group[{g}].damping", "groups.damping", "s",
+           "damping coefficient cc of the connecting ropes of group {g}", "damping_s", 0.0,
+           10.0),
+)  # fmt: skip
+#: inputs of every driving rope, by variant (``rigid``: the motor tension; else the reel-in)
+ROPE_INPUTS = {
+    True: (
+        Scalar("rope[{r}].motor_tension", "drive", "N", "motor tension of {rope_name}",
+               "pretension_n", 0.0, 1e6),
+    ),
+    False: (
+        Scalar("rope[{r}].l_drive", "drive", "m", "motor reel-in length of {rope_name}", 0.0,
+               -10.0, 10.0),
+        Scalar("rope[{r}].l_drive_rate", "drive_rate", "m/s",
+               "reel-in rate of {rope_name} over the step (l_drive ramps with it from the "
+               "communication point)", 0.0, -100.0, 100.0),
+    ),
+}  # fmt: skip
+#: the input wrenches: (input block, unit, what); variables ``<body>.<quantity>[i]``
+WRENCH_INPUTS = (
+    ("platform_force", "N", "force on the platform"),
+    ("platform_torque", "N.m", "torque on the platform"),
+    ("tip_force", "N", "force on the tip"),
+    ("tip_torque", "N.m", "torque on the tip"),
+)
+#: state entries the FMU outputs: (name, state block, description); unit: the block's
+STATE_OUTPUTS = (
+    ("platform.position", "position", "platform.position (world frame)"),
+    ("platform.quaternion", "quaternion", "platform.quaternion (w, x, y, z; platform frame)"),
+    ("platform.linear_velocity", "linear_velocity", "platform.linear_velocity (platform frame)"),
+    ("platform.angular_velocity", "angular_velocity",
+     "platform.angular_velocity (platform frame)"),
+)  # fmt: skip
+
+
+# ---------------------------------------------------------------------- variables
 def variables(
     model: Model, fmi: int, internal_step_s: float, method: int, has_implicit: bool
 ) -> list[Variable]:
     """All variables of the FMU of ``model`` (value reference = position in the list)."""
-    top = model.topology
-    desc = model.description
-    pl, xl, ul, yl = model.p_layout, model.x_layout, model.u_layout, model.y_layout
-    po, xo, uo, yo = pl.offsets(), xl.offsets(), ul.offsets(), yl.offsets()
-    x0 = _example1_state(model)
     out: list[Variable] = []
     if fmi == 3:
         out.append(Variable("time", "independent", "continuous", "simulation time", "s", K_TIME))
@@ -94,292 +169,145 @@ def variables(
             integer=True,
         )
     )
-    # initial state
-    for block, (k, shape) in xo.items():
-        n = int(np.prod(shape))
+    out += _initial_state(model)
+    out += _parameters(model)
+    out += _inputs(model)
+    out += _state_outputs(model)
+    yo = model.y_layout.offsets()
+    for decl, view in fmu_outputs():
+        out += _output_variables(model, yo, decl, view)
+    for vr, v in enumerate(out):
+        v.vr = vr
+    return out
+
+
+def _initial_state(model: Model) -> list[Variable]:
+    """``x0.<block>[i]``: every entry of the initial state (Numerical Example 1's start)."""
+    x0 = _example1_state(model)
+    out = []
+    for block, (k, shape) in model.x_layout.offsets().items():
         unit = _state_unit(block)
-        for i in range(n):
+        for i in range(int(np.prod(shape))):
             out.append(
                 Variable(
-                    f"x0.{block}[{i}]",
-                    "parameter",
-                    "fixed",
-                    f"initial {block.replace('_', ' ')} (see docs/conventions.md)",
-                    unit,
-                    K_X0,
-                    k + i,
-                    start=float(x0[k + i]),
-                    min=-1e6,
-                    max=1e6,
+                    f"x0.{block}[{i}]", "parameter", "fixed",
+                    f"initial {block.replace('_', ' ')} (see docs/conventions.md)", unit, K_X0,
+                    k + i, start=float(x0[k + i]), min=-1e6, max=1e6,
                 )
-            )
-    # tunable model parameters
+            )  # fmt: skip
+    return out
+
+
+def _start(decl: Scalar, item):
+    return getattr(item, decl.start) if isinstance(decl.start, str) else decl.start
+
+
+def _scalar(decl: Scalar, causality: str, variability: str, kind: int, index: int, item,
+            **names) -> Variable:  # fmt: skip
+    """The variable of ``decl`` for one rope or group (``item``; ``names``: the template
+    fields)."""
+    return Variable(
+        decl.name.format(**names), causality, variability, decl.description.format(**names),
+        decl.unit, kind, index, start=_start(decl, item), min=decl.min,
+        max=decl.max(item) if callable(decl.max) else decl.max,
+    )  # fmt: skip
+
+
+def _parameters(model: Model) -> list[Variable]:
+    """The tunable model parameters: per rope, its friction (with capstan), per group."""
+    po, desc, out = model.p_layout.offsets(), model.description, []
     for r, rope in enumerate(desc.driving_ropes):
-        out.append(
-            Variable(
-                f"rope[{r}].youngs_modulus",
-                "parameter",
-                "tunable",
-                f"Young's modulus of driving rope {rope.name}",
-                "Pa",
-                K_P,
-                po["ropes.youngs_modulus"][0] + r,
-                start=rope.youngs_modulus_pa,
-                min=1e3,
-                max=1e13,
-            )
-        )
-        out.append(
-            Variable(
-                f"rope[{r}].pretension",
-                "parameter",
-                "tunable",
-                f"pretension of {rope.name} at the straight arm",
-                "N",
-                K_P,
-                po["ropes.pretension"][0] + r,
-                start=rope.pretension_n,
-                min=0.0,
-                max=0.5 * rope.axial_stiffness_n,
-            )
-        )
-    if top.capstan:
-        start = po["ropes.friction"][0]
+        for decl in ROPE_PARAMETERS:
+            index = po[decl.block][0] + r
+            out.append(_scalar(decl, "parameter", "tunable", K_P, index, rope, r=r,
+                               rope_name=rope.name))  # fmt: skip
+    if model.topology.capstan:
+        start = po[ROPE_FRICTION.block][0]
         for r, rope in enumerate(desc.driving_ropes):
             n = len(rope.points) - 2
-            out.append(
-                Variable(
-                    f"rope[{r}].friction",
-                    "parameter",
-                    "tunable",
-                    f"capstan friction coefficient of every hole of {rope.name}",
-                    DIMENSIONLESS,
-                    K_P_RANGE,
-                    start,
-                    n,
-                    start=rope.friction[0] if n else 0.0,
-                    min=0.0,
-                    max=2.0,
-                )
-            )
+            v = _scalar(ROPE_FRICTION, "parameter", "tunable", K_P_RANGE, start, rope, r=r,
+                        rope_name=rope.name)  # fmt: skip
+            v.index2 = n  # the start value: the first hole's coefficient
+            v.start = rope.friction[0] if n else v.start
+            out.append(v)
             start += n
     for g, group in enumerate(desc.groups):
-        c = group.connecting_rope
-        out.append(
-            Variable(
-                f"group[{g}].youngs_modulus",
-                "parameter",
-                "tunable",
-                f"Young's modulus of the connecting ropes of group {g}",
-                "Pa",
-                K_P,
-                po["groups.youngs_modulus"][0] + g,
-                start=c.youngs_modulus_pa,
-                min=0.0,
-                max=1e13,
-            )
-        )
-        out.append(
-            Variable(
-                f"group[{g}].damping",
-                "parameter",
-                "tunable",
-                f"damping coefficient cc of the connecting ropes of group {g}",
-                "s",
-                K_P,
-                po["groups.damping"][0] + g,
-                start=c.damping_s,
-                min=0.0,
-                max=10.0,
-            )
-        )
-    # inputs
-    rigid = model.variant == "rigid"
-    for r, rope in enumerate(desc.driving_ropes):
-        if rigid:
-            out.append(
-                Variable(
-                    f"rope[{r}].motor_tension",
-                    "input",
-                    "continuous",
-                    f"motor tension of {rope.name}",
-                    "N",
-                    K_INPUT,
-                    r,
-                    start=rope.pretension_n,
-                    min=0.0,
-                    max=1e6,
-                )
-            )
-        else:
-            out.append(
-                Variable(
-                    f"rope[{r}].l_drive",
-                    "input",
-                    "continuous",
-                    f"motor reel-in length of {rope.name}",
-                    "m",
-                    K_INPUT,
-                    r,
-                    start=0.0,
-                    min=-10.0,
-                    max=10.0,
-                )
-            )
-            out.append(
-                Variable(
-                    f"rope[{r}].l_drive_rate",
-                    "input",
-                    "continuous",
-                    f"reel-in rate of {rope.name} over the step (l_drive ramps "
-                    "with it from the communication point)",
-                    "m/s",
-                    K_INPUT,
-                    top.n_ropes + r,
-                    start=0.0,
-                    min=-100.0,
-                    max=100.0,
-                )
-            )
-    for name, unit, what in (
-        ("platform_force", "N", "force on the platform"),
-        ("platform_torque", "N.m", "torque on the platform"),
-        ("tip_force", "N", "force on the tip"),
-        ("tip_torque", "N.m", "torque on the tip"),
-    ):
+        for decl in GROUP_PARAMETERS:
+            index = po[decl.block][0] + g
+            out.append(_scalar(decl, "parameter", "tunable", K_P, index, group.connecting_rope,
+                               g=g))  # fmt: skip
+    return out
+
+
+def _inputs(model: Model) -> list[Variable]:
+    """Per rope its drive (reel-in and rate, or motor tension), then the input wrenches."""
+    uo, out = model.u_layout.offsets(), []
+    for r, rope in enumerate(model.description.driving_ropes):
+        for decl in ROPE_INPUTS[model.variant == "rigid"]:
+            out.append(_scalar(decl, "input", "continuous", K_INPUT, uo[decl.block][0] + r,
+                               rope, r=r, rope_name=rope.name))  # fmt: skip
+    for name, unit, what in WRENCH_INPUTS:
         k = uo[name][0]
         body, quantity = name.split("_")
         for i in range(3):
             out.append(
                 Variable(
-                    f"{body}.{quantity}[{i}]",
-                    "input",
-                    "continuous",
-                    f"{what}, world frame, at the {body} frame origin",
-                    unit,
-                    K_INPUT,
-                    k + i,
-                    start=0.0,
-                    min=-1e9,
-                    max=1e9,
+                    f"{body}.{quantity}[{i}]", "input", "continuous",
+                    f"{what}, world frame, at the {body} frame origin", unit, K_INPUT, k + i,
+                    start=0.0, min=-1e9, max=1e9,
                 )
-            )
-    # outputs
-    for name, block, unit in (
-        ("platform.position", "position", "m"),
-        ("platform.quaternion", "quaternion", DIMENSIONLESS),
-        ("platform.linear_velocity", "linear_velocity", "m/s"),
-        ("platform.angular_velocity", "angular_velocity", "rad/s"),
-    ):
+            )  # fmt: skip
+    return out
+
+
+def _state_outputs(model: Model) -> list[Variable]:
+    xo, out = model.x_layout.offsets(), []
+    for name, block, what in STATE_OUTPUTS:
         k, shape = xo[block]
         for i in range(shape[0]):
-            out.append(
-                Variable(
-                    f"{name}[{i}]",
-                    "output",
-                    "continuous",
-                    f"{name} ({'w, x, y, z; ' if 'quat' in block else ''}"
-                    f"{'world' if block == 'position' else 'platform'} frame)",
-                    unit,
-                    K_STATE,
-                    k + i,
-                )
-            )
-    for i in range(3):
-        out.append(
-            Variable(
-                f"tip.position[{i}]",
-                "output",
-                "continuous",
-                "tip frame origin, world frame",
-                "m",
-                K_Y,
-                yo["tip_position"][0] + i,
-            )
-        )
-    for i in range(4):
-        out.append(
-            Variable(
-                f"tip.quaternion[{i}]",
-                "output",
-                "continuous",
-                "tip attitude (w, x, y, z), tip to world",
-                DIMENSIONLESS,
-                K_Y_QUAT,
-                yo["tip_rotation"][0],
-                i,
-            )
-        )
-    for g in range(top.n_groups):
-        for a, axis in enumerate("xy"):
-            out.append(
-                Variable(
-                    f"group[{g}].bending_{axis}",
-                    "output",
-                    "continuous",
-                    f"total bending of group {g} about {axis} (sum of its joints)",
-                    "rad",
-                    K_Y,
-                    yo["group_bending"][0] + 2 * g + a,
-                )
-            )
-    first = yo["tension"][0]
-    for r, rope in enumerate(desc.driving_ropes):
-        out.append(
-            Variable(
-                f"rope[{r}].tension",
-                "output",
-                "continuous",
-                f"tension of {rope.name} at the motor (first division)",
-                "N",
-                K_Y,
-                first,
-            )
-        )
-        first += len(rope.points) - 1
-    out.append(
-        Variable(
-            "kinetic_energy",
-            "output",
-            "continuous",
-            "kinetic energy",
-            "J",
-            K_Y,
-            yo["kinetic_energy"][0],
-        )
-    )
-    out.append(
-        Variable(
-            "elastic_energy",
-            "output",
-            "continuous",
-            "elastic energy of connecting and driving ropes (T l for rigid ropes)",
-            "J",
-            K_Y_SUM,
-            yo["spring_energy"][0],
-            yo["rope_energy"][0],
-        )
-    )
-    for name, block, unit in (
-        ("linear_momentum", "linear_momentum", "kg.m/s"),
-        ("angular_momentum", "angular_momentum", "kg.m2/s"),
-    ):
-        for i in range(3):
-            out.append(
-                Variable(
-                    f"{name}[{i}]",
-                    "output",
-                    "continuous",
-                    f"{name.replace('_', ' ')} (world frame"
-                    + (", about the system's centre of mass)" if "ang" in name else ")"),
-                    unit,
-                    K_Y,
-                    yo[block][0] + i,
-                )
-            )
-    for vr, v in enumerate(out):
-        v.vr = vr
+            out.append(Variable(f"{name}[{i}]", "output", "continuous", what,
+                                _state_unit(block), K_STATE, k + i))  # fmt: skip
     return out
+
+
+def _entries(model: Model, decl: OutputDecl, view: FmuOutput) -> list[tuple[int, dict]]:
+    """(flat index in the block, template fields) of every entry a view shows."""
+    if view.entries == "rope_first":
+        out, first = [], 0
+        for r, rope in enumerate(model.description.driving_ropes):
+            out.append((first, {"rope": r, "rope_name": rope.name}))
+            first += len(rope.points) - 1
+        return out
+    if view.entries != "all":
+        raise ValueError(f"output {decl.name}: unknown FMU entries {view.entries!r}")
+    shape = model.y_layout.shape(decl.name)
+    out = []
+    for i in range(int(np.prod(shape))):
+        idx = np.unravel_index(i, shape)
+        row, col = (int(idx[0]), int(idx[-1])) if len(shape) == 2 else (0, int(idx[-1]))
+        out.append((i, {"i": i, "row": row, "col": col, "axis": "xyz"[col % 3]}))
+    return out
+
+
+def _output_variables(model: Model, yo: dict, decl: OutputDecl, view: FmuOutput):
+    """The variables of one FMU view of an output block."""
+    k = yo[decl.name][0]
+    if view.kind == "quaternion":  # the core converts the rotation (row major) at y[k]
+        return [
+            Variable(view.name.format(i=i), "output", "continuous", view.description,
+                     view.unit or decl.unit_of(), K_Y_QUAT, k, i)
+            for i in range(4)
+        ]  # fmt: skip
+    if view.kind == "sum":
+        return [Variable(view.name, "output", "continuous", view.description,
+                         view.unit or decl.unit_of(), K_Y_SUM, k, yo[view.plus][0])]  # fmt: skip
+    if view.kind != "value":
+        raise ValueError(f"output {decl.name}: unknown FMU view kind {view.kind!r}")
+    return [
+        Variable(view.name.format(**f), "output", "continuous", view.description.format(**f),
+                 view.unit or decl.unit_of(i), K_Y, k + i)
+        for i, f in _entries(model, decl, view)
+    ]  # fmt: skip
 
 
 def _state_unit(block: str) -> str:

@@ -16,7 +16,6 @@ Conventions (see ``docs/conventions.md``):
 from __future__ import annotations
 
 import contextvars
-import enum
 import json
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -25,6 +24,9 @@ from typing import Any
 
 import numpy as np
 
+# the rope laws: one definition, in ropearm/enums.py (re-exported here)
+from ..enums import ELASTICITY_LAWS as ELASTICITY_LAWS
+from ..enums import ElasticityLaw as ElasticityLaw
 from . import checks as ck
 from .errors import ModelError
 
@@ -33,17 +35,6 @@ FORMAT = "ropearm.model/1"
 _PARTS_PARSED: contextvars.ContextVar[bool] = contextvars.ContextVar(
     "ropearm_parts_parsed", default=False
 )
-
-
-class ElasticityLaw(enum.StrEnum):
-    """Elasticity law of a driving rope (MODEL.md section 3). It is part of the topology: the
-    generated code contains the chosen law only."""
-
-    PAPER = "paper"  # paper Eq. 15-18: sum_j T_j l_j / (E A) = l + l_drive - l0
-    HOOKE = "hooke"  # Hooke's law on the unstretched length: T = E A (l + l_drive - l0) / l0
-
-
-ELASTICITY_LAWS = tuple(law.value for law in ElasticityLaw)
 
 
 def _inertia_to_json(m: ck.Mat3) -> list[list[float]]:

@@ -6,7 +6,7 @@ platform and tip wrenches (world frame, N and N*m). The C loop evaluates the sig
 module validates them and encodes them as the flat table the loop reads (the kind codes come
 from ``ropearm_loop.h``, through ``ropearm.codegen.contract``). An optional ``"feedback"``
 law on the drive channels (the drive signals then being its feedforward) is described and
-checked by :mod:`ropearm.control.feedback`; it is encoded separately (a feedback block).
+checked by :mod:`ropearm.sim.feedback`; it is encoded separately (a feedback block).
 """
 
 from __future__ import annotations
@@ -20,6 +20,7 @@ import numpy as np
 from ..codegen.contract import SIGNAL_KINDS
 from ..model import checks as ck
 from ..model.errors import ModelError
+from .feedback import parse_feedback
 
 
 @dataclass(frozen=True, slots=True)
@@ -172,7 +173,7 @@ class InputSchedule:
     ``drive``: one signal per rope; ``drive_key`` says what it is: ``l_drive`` (motor reel-in
     length, m, positive pulls the rope in; elastic ropes) or ``motor_tension`` (N; the rigid
     variant). Wrenches: three signals each (world frame x, y, z; N or N*m). ``feedback``:
-    the normalised JSON of a linear feedback law on the drive (:mod:`ropearm.control.feedback`;
+    the normalised JSON of a linear feedback law on the drive (:mod:`ropearm.sim.feedback`;
     None: open loop), its model-dependent checks done by ``simulate``.
     """
 
@@ -191,8 +192,6 @@ class InputSchedule:
         """From JSON: ``{"l_drive": [signal per rope] | signal, "tip_force": [sx, sy, sz],
         ..., "feedback": {...}}`` (``motor_tension`` instead of ``l_drive`` for the rigid
         variant)."""
-        from ..control.feedback import parse_feedback  # lazy: ropearm.control imports more
-
         if drive_key not in DRIVE_KEYS:
             raise ValueError(f"drive_key: must be one of {list(DRIVE_KEYS)}, got {drive_key!r}")
         if d is None:

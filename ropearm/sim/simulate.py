@@ -14,11 +14,13 @@ from typing import Any
 
 import numpy as np
 
-from .. import __version__
+from .._version import __version__
 from ..codegen.contract import STATUS_TEXT, LoopStatus
 from ..compiled import Model
+from ..enums import IMPLICIT_METHODS, SIMULATION_METHODS
 from ..model import checks as ck
 from ..model.errors import ModelError
+from .feedback import FeedbackLaw
 from .result import SimulationResult
 from .signals import InputSchedule
 from .state import check_state, example1_state
@@ -32,8 +34,8 @@ _STATUS_TEXT = STATUS_TEXT
 _FAILED = (LoopStatus.BADSIGNAL, LoopStatus.NOMEM)  # errors: raised
 _DIVERGED = (LoopStatus.NONFINITE, LoopStatus.ENERGY)  # the run diverged: a result
 
-IMPLICIT_METHODS = ("implicit-midpoint",)
-METHODS = ("euler", "rk2", "rk3", "rk4", *IMPLICIT_METHODS)
+# the methods: one definition, in ropearm/enums.py
+METHODS = SIMULATION_METHODS
 
 
 def simulate(
@@ -65,7 +67,7 @@ def simulate(
     service job writes it for viewers of a running job).
     The run stops early when the state stops being finite or the total energy exceeds
     ``energy_limit_factor`` times its initial value (at least 1 J), and the result says so.
-    ``inputs`` may hold a ``"feedback"`` law on the drive (``ropearm.control.feedback``),
+    ``inputs`` may hold a ``"feedback"`` law on the drive (``ropearm.sim.feedback``),
     evaluated in the compiled loop; the commanded drive of every sample (open loop: the drive
     signals) is ``result.drive_command`` (n_samples x n_ropes; m, or N for ``rigid``).
     """
@@ -95,8 +97,6 @@ def simulate(
     table = sched.encode()
     law = fb = fb_state = None
     if sched.feedback is not None:
-        from ..control.feedback import FeedbackLaw
-
         law = FeedbackLaw.build(model, sched.feedback, dt)
         fb, fb_state = law.encode(), law.initial_state(model)
     x = check_state(model, example1_state(model) if x0 is None else x0)

@@ -6,6 +6,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..enums import EXPLICIT_METHODS
+
 
 @dataclass(frozen=True)
 class ButcherTableau:
@@ -47,6 +49,8 @@ TABLEAUX: dict[str, ButcherTableau] = {
         4,
     ),
 }
+if tuple(TABLEAUX) != EXPLICIT_METHODS:  # the names: one definition, in ropearm/enums.py
+    raise RuntimeError(f"tableaux {list(TABLEAUX)} differ from {list(EXPLICIT_METHODS)}")
 
 
 def tableau(name: str) -> ButcherTableau:

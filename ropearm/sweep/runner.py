@@ -34,6 +34,7 @@ from typing import Any
 
 from .. import __version__
 from ..fileio import atomic_write
+from ..jobs import registry
 from ..sim.result import json_safe
 from . import table as tb
 from .spec import STATUSES, SweepSpec, Task, load_spec
@@ -132,7 +133,7 @@ def prepare(spec: SweepSpec) -> Any:
     from ..model.description import ModelDescription
 
     opts = model_options(spec.kind, spec.job)
-    analyses = spec.kind != "simulation" or spec.job.get("dt") == "auto"
+    analyses = registry.get(spec.kind).sweep.uses_analyses(spec.job)
     key = (
         json.dumps(spec.model, sort_keys=True),
         spec.capstan,

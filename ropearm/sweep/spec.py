@@ -15,10 +15,10 @@ A sweep spec (JSON) names a base job, the parameters to vary and the figures to 
     }
 
 The base job is a job of the job core (``ropearm.jobs``: the same fields, the same validation
-as the CLI and the HTTP service) with a ``kind`` (``simulation``, ``modal`` or
-``stability``) and a few sweep-only fields (see :data:`JOB_FIELDS`). A parameter path is
-either a field of the job (``dt``, ``kc_scale``, ``initial_state.joint_rates_rad_s``, ...)
-or a path into the model description in the syntax of
+as the CLI and the HTTP service) with a ``kind`` (a sweepable kind: ``simulation``, ``modal``
+or ``stability``) and a few sweep-only fields (its kind's SweepFacet, :func:`job_fields`).
+A parameter path is either a field of the job (``dt``, ``kc_scale``,
+``initial_state.joint_rates_rad_s``, ...) or a path into the model description in the syntax of
 :meth:`ModelDescription.replace_values` (``driving_ropes[*].pretension_n``); the prefixes
 ``job.`` and ``model.`` make the choice explicit. ``"apply": "scale"`` multiplies the base
 value(s) by the parameter instead of setting them; a parameter may name several paths (it
@@ -45,11 +45,13 @@ from typing import Any
 
 import numpy as np
 
+from ..jobs import pipeline, registry
+from ..jobs.registry import SweepFacet
+from ..jobs.types import JobLimits
 from ..model.description import ModelDescription
 from ..model.errors import ModelError
 
 FORMAT = "ropearm.sweep/1"
-KINDS = ("simulation", "modal", "stability")
 MODES = ("grid", "zip", "random")
 APPLY = ("set", "scale")
 VALUE_KEYS = ("values", "linspace", "geomspace")
@@ -67,109 +69,24 @@ FULL_CHECK_TASKS = 256
 STATUSES = ("succeeded", "diverged", "invalid", "failed", "pending")
 META_COLUMNS = ("status", "error", "attempts", "wall_s", "worker")
 
-# Sweep-only fields of the base job (the job core, ropearm.jobs, knows the others):
-# field -> default
-SWEEP_ONLY_FIELDS: dict[str, dict[str, Any]] = {
-    "modal": {},
-    "stability": {},
-    # tip_error_m: the tip at t_end against a reference run with this step and method
-    "simulation": {"reference_dt": None, "reference_method": "rk4"},
-}
+
+def facet(kind: str) -> SweepFacet:
+    """How a sweep varies a job of ``kind`` (its kind's SweepFacet, from the registry)."""
+    return registry.get(kind).sweep
 
 
-def _job_fields(kind: str) -> dict[str, Any]:
-    from ..jobs import JOB_TYPES
+def job_fields(kind: str) -> dict[str, Any]:
+    """The base job of ``kind``: field -> default (None: no default / optional); the kind's
+    fields and its sweep-only ones."""
+    core = {name: f.default for name, f in registry.get(kind).spec.model_fields.items()}
+    return {**core, **facet(kind).extra_fields}
 
-    core = {name: f.default for name, f in JOB_TYPES[kind].model_fields.items()}
-    return {**core, **SWEEP_ONLY_FIELDS[kind]}
 
-
-#: the base job of each kind: field -> default (None: no default / optional)
-JOB_FIELDS: dict[str, dict[str, Any]] = {kind: _job_fields(kind) for kind in SWEEP_ONLY_FIELDS}
-#: numeric job fields a parameter may set directly (nested paths into ``initial_state`` and
-#: ``inputs`` are allowed too); integer fields take integer values
-NUMERIC_JOB_FIELDS = {
-    "modal": ("kc_scale", "kd_scale"),
-    "stability": ("t_end", "rel_tol"),
-    "simulation": ("dt", "t_end", "decimation", "energy_limit_factor", "reference_dt"),
-}
-NESTED_JOB_FIELDS = {"simulation": ("initial_state", "inputs")}
-INTEGER_JOB_FIELDS = ("decimation",)
-
-# Figures of each kind: name -> (type, description with unit). Types: float, int, bool.
+#: the built-in sweepable kinds' base jobs (:func:`job_fields`) and figures: name -> (type,
+#: description with unit); types: float, int, bool
+JOB_FIELDS: dict[str, dict[str, Any]] = {k: job_fields(k) for k in registry.sweepable()}
 FIGURES: dict[str, dict[str, tuple[str, str]]] = {
-    "modal": {
-        "f_max_hz": ("float", "highest natural frequency (Hz)"),
-        "f_min_nonzero_hz": ("float", "lowest nonzero natural frequency (Hz)"),
-        "n_zero_modes": ("int", "frequencies below 1e-6 Hz"),
-        "n_rigid_body_modes": ("int", "rigid motions among the zero modes"),
-        "n_dof": ("int", "coordinates of the eigenproblem"),
-        "equilibrium_residual": ("float", "largest generalized force at the rest state (N, N m)"),
-        "is_equilibrium": ("bool", "whether the rest state is an equilibrium"),
-        "reduced_f_max_hz": (
-            "float",
-            "rigid-connecting: f_max of the exactly constrained system (Hz)",
-        ),
-        "paper_f_max_hz": ("float", "exact: f_max of the paper's K_v (Hz)"),
-        "exact_vs_paper_f_max_rel": ("float", "exact: f_max exact / paper - 1"),
-    },
-    "stability": {
-        "f_max_hz": ("float", "highest natural frequency (Hz)"),
-        "beta_imag": ("float", "stability interval of the method on the imaginary axis"),
-        "predicted_dt_max_s": ("float", "predicted step bound beta / (2 pi f_max) (s)"),
-        "measured_dt_max_s": ("float", "measure: largest stable step by bisection (s)"),
-        "measured_over_predicted": ("float", "measure: measured / predicted bound"),
-        "bisection_runs": ("int", "measure: simulations of the bisection"),
-        "reduced_f_max_hz": ("float", "rigid-connecting: exactly constrained f_max (Hz)"),
-        "reduced_predicted_dt_max_s": ("float", "rigid-connecting: its step bound (s)"),
-    },
-    "simulation": {
-        "cpu_s": ("float", "CPU time of the integration (s)"),
-        "steps": ("int", "steps taken"),
-        "sim_time_s": ("float", "simulated time reached (s)"),
-        "dt_s": ("float", "the step used (s; resolves dt = 'auto')"),
-        "max_rel_err_linear_momentum": ("float", "max relative drift of linear momentum"),
-        "max_rel_err_angular_momentum": ("float", "max relative drift of angular momentum"),
-        "max_rel_err_energy": ("float", "max relative drift of the total energy"),
-        "min_tension_n": ("float", "lowest rope tension over the samples (N)"),
-        "max_tension_n": ("float", "highest rope tension over the samples (N)"),
-        "slack": ("bool", "whether a rope went slack"),
-        "diverged": ("bool", "whether the run diverged"),
-        "real_time_factor": ("float", "simulated time / CPU time"),
-        "tip_x_m": ("float", "tip position at the end, world x (m)"),
-        "tip_y_m": ("float", "tip position at the end, world y (m)"),
-        "tip_z_m": ("float", "tip position at the end, world z (m)"),
-        "tip_displacement_m": ("float", "|tip(end) - tip(0)| (m)"),
-        "tip_error_m": (
-            "float",
-            "|tip(end) - tip(end) of a reference run at reference_dt| (m)",
-        ),
-        "max_constraint_violation_rad": (
-            "float",
-            "largest joint difference inside a group over the samples (rad)",
-        ),
-    },
-}
-#: figures that need a job setting: figure -> (job field, required value or None = set)
-FIGURE_NEEDS: dict[str, dict[str, tuple[str, Any]]] = {
-    "modal": {
-        "reduced_f_max_hz": ("variant", "rigid-connecting"),
-        "paper_f_max_hz": ("exact", True),
-        "exact_vs_paper_f_max_rel": ("exact", True),
-    },
-    "stability": {
-        "measured_dt_max_s": ("measure", True),
-        "measured_over_predicted": ("measure", True),
-        "bisection_runs": ("measure", True),
-        "reduced_f_max_hz": ("variant", "rigid-connecting"),
-        "reduced_predicted_dt_max_s": ("variant", "rigid-connecting"),
-    },
-    "simulation": {"tip_error_m": ("reference_dt", None)},
-}
-DEFAULT_FIGURES = {
-    "modal": ["f_max_hz"],
-    "stability": ["f_max_hz", "predicted_dt_max_s"],
-    "simulation": ["max_rel_err_energy", "max_tension_n", "diverged"],
+    k: dict(facet(k).figures) for k in registry.sweepable()
 }
 
 _TOKEN = re.compile(r"[^.\[\]]+|\[\*\]|\[\d+\]")
@@ -348,7 +265,7 @@ class SweepSpec:
         for p in self.parameters:
             types[p.name] = "int" if p.integer else "float"
         for f in self.figures:
-            types[f] = FIGURES[self.kind][f][0]
+            types[f] = facet(self.kind).figures[f][0]
         types.update(status="str", error="str", attempts="int", wall_s="float", worker="str")
         return types
 
@@ -431,96 +348,55 @@ def _finite(where: str, v: Any) -> float:
 
 def core_job(kind: str, job: Mapping[str, Any]) -> dict:
     """The fields of a sweep's base job that the job core knows (the rest are sweep-only)."""
-    from ..jobs import JOB_TYPES
-
-    known = JOB_TYPES[kind].model_fields
+    known = registry.get(kind).spec.model_fields
     return {k: v for k, v in job.items() if k in known}
 
 
 def _core_check(kind: str, job: dict, max_steps: int, where: str = "job") -> ModelDescription:
     """Validate a base job with the job core (:func:`ropearm.jobs.check`); its model
     description. Errors name the field under ``where``."""
-    from .. import jobs
-
     try:
-        spec = jobs.parse(kind, core_job(kind, job))
-        jobs.check(spec, jobs.JobLimits(max_steps=max_steps))
-        return jobs.description_of(spec)
+        spec = pipeline.parse(kind, core_job(kind, job))
+        pipeline.check(spec, JobLimits(max_steps=max_steps))
+        return pipeline.description_of(spec)
     except ModelError as exc:
         raise ModelError(f"{where}.{exc.field}" if exc.field else where, exc.reason) from None
 
 
 def _check_job_numbers(kind: str, job: dict, max_steps: int, where: str = "job") -> None:
     """The job's numbers of one task (cheap: run per task, no model description parsed)."""
-    from ..model import checks as ck
-
-    if kind == "modal":
-        ck.number(f"{where}.kc_scale", job["kc_scale"], lo=0.0, hi=1e6)
-        ck.number(f"{where}.kd_scale", job["kd_scale"], lo=0.0, hi=1e6)
-    elif kind == "stability":
-        ck.number(f"{where}.t_end", job["t_end"], lo=0.0, lo_open=True, hi=1e4)
-        ck.number(f"{where}.rel_tol", job["rel_tol"], lo=1e-9, hi=0.5)
-    else:
-        t_end = ck.number(f"{where}.t_end", job["t_end"], lo=0.0, lo_open=True, hi=1e7)
-        dt = job["dt"]
-        if dt != "auto":
-            dt = ck.number(f"{where}.dt", dt, lo=0.0, lo_open=True, hi=t_end)
-            if t_end / dt > max_steps:
-                raise ModelError(
-                    f"{where}.t_end",
-                    f"t_end / dt = {t_end / dt:.3g} steps is over the limit of {max_steps} "
-                    "steps per task",
-                )
-        ck.integer(f"{where}.decimation", job["decimation"], lo=1, hi=10**6)
-        ck.number(f"{where}.energy_limit_factor", job["energy_limit_factor"], lo=1.0, lo_open=True)
-        ref = job["reference_dt"]
-        if ref is not None:
-            ref = ck.number(f"{where}.reference_dt", ref, lo=0.0, lo_open=True, hi=t_end)
-            if t_end / ref > max_steps:
-                raise ModelError(
-                    f"{where}.reference_dt",
-                    f"t_end / reference_dt = {t_end / ref:.3g} steps is over the limit of "
-                    f"{max_steps} steps per task",
-                )
+    facet(kind).check_numbers(job, max_steps, where)
 
 
 def _check_job_rest(
     kind: str, job: dict, desc: ModelDescription, where: str = "job", *, nested: bool = True
 ) -> None:
-    """The sweep-only settings of a job (``reference_method``), and, when ``nested``, the
-    whole job again through the job core (a parameter changed its initial state or
-    inputs)."""
-    from ..model import checks as ck
-    from ..sim.simulate import METHODS
-
-    if kind == "simulation":
-        ck.choice(f"{where}.reference_method", job["reference_method"], list(METHODS))
-        if (
-            job["reference_method"] == "implicit-midpoint"
-            and job["method"] != job["reference_method"]
-        ):
-            _core_check(kind, {**job, "method": "implicit-midpoint"}, 10**18, where)
+    """The sweep-only settings of a job (the kind's), and, when ``nested``, the whole job
+    again through the job core (a parameter changed its initial state or inputs)."""
+    extra = facet(kind).check_extra
+    if extra is not None:
+        extra(job, where, lambda changed: _core_check(kind, changed, 10**18, where))
     if nested:
         _core_check(kind, {**job, "model": desc.to_dict(), "preset": None}, 10**18, where)
 
 
 def _normalise_job(d: Any) -> tuple[str, dict]:
-    from ..sim.state import EXAMPLE1_STATE
-
     if not isinstance(d, Mapping):
         raise ModelError("job", f"must be an object, got {type(d).__name__}")
     kind = d.get("kind")
-    if kind not in KINDS:
-        raise ModelError("job.kind", f"must be one of {list(KINDS)}, got {kind!r}")
-    fields = JOB_FIELDS[kind]
+    kinds = registry.sweepable()
+    if kind not in kinds:
+        raise ModelError("job.kind", f"must be one of {kinds}, got {kind!r}")
+    fields = job_fields(kind)
     d = _mapping("job", d, ["kind"], list(fields))
     job = {k: copy.deepcopy(d.get(k, v)) for k, v in fields.items()}
     if job["preset"] is not None and job["model"] is not None:
         raise ModelError("job.preset", "give either preset or model, not both")
     if job["preset"] is None and job["model"] is None:
         job["preset"] = "paper"
-    if kind == "simulation" and job["initial_state"] is None:
-        job["initial_state"] = copy.deepcopy(EXAMPLE1_STATE)
+    defaults = facet(kind).defaults
+    if defaults is not None:
+        defaults(job)
     return kind, job
 
 
@@ -617,8 +493,8 @@ def _resolve_target(
         scope = "job"
     elif tokens[0] in model:
         scope = "model"
-    numeric_job = NUMERIC_JOB_FIELDS[kind]
-    nested = NESTED_JOB_FIELDS.get(kind, ())
+    numeric_job = facet(kind).numeric_fields
+    nested = facet(kind).nested_fields
     model_keys = [k for k in model if k not in ("format", "name", "description")]
     if scope is None:
         raise ModelError(
@@ -737,7 +613,7 @@ def load_spec(
     def fresh() -> dict:
         return json.loads(model_json)
 
-    figs = _figures(d.get("figures", DEFAULT_FIGURES[kind]), kind, job)
+    figs = _figures(d.get("figures", list(facet(kind).default_figures)), kind, job)
     params = _parameters(d["parameters"], kind, job, model, mode, {*figs})
 
     # every value of every parameter on its own, applied to the base (errors of a job field
@@ -833,7 +709,7 @@ _TOP_FIELDS = (
 def _figures(figs: Any, kind: str, job: dict) -> list[str]:
     if isinstance(figs, str | bytes) or not isinstance(figs, Sequence) or not figs:
         raise ModelError("figures", f"must be a non-empty list of figure names, got {figs!r}")
-    known = FIGURES[kind]
+    known = facet(kind).figures
     out = []
     for i, f in enumerate(figs):
         if f not in known:
@@ -842,7 +718,7 @@ def _figures(figs: Any, kind: str, job: dict) -> list[str]:
             )
         if f in out:
             raise ModelError(f"figures[{i}]", f"lists {f!r} twice")
-        need = FIGURE_NEEDS[kind].get(f)
+        need = facet(kind).figure_needs.get(f)
         if need is not None:
             key, value = need
             if (value is None and job[key] is None) or (value is not None and job[key] != value):
@@ -893,7 +769,7 @@ def _parameters(
             seen_paths[t.scope, t.path] = i
             targets.append(t)
         integer = apply == "set" and any(
-            t.scope == "job" and t.tokens[0] in INTEGER_JOB_FIELDS for t in targets
+            t.scope == "job" and t.tokens[0] in facet(kind).integer_fields for t in targets
         )
         values, dist = _values_of(where, pd, mode)
         if integer and dist is not None:

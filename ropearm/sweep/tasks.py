@@ -30,7 +30,15 @@ from typing import Any
 
 import numpy as np
 
+from .. import __version__
+from ..codegen.build import CFLAGS, LIB_NAME
+from ..codegen.cache import cache_dir, compiler, library_key
+from ..compiled import Model
+from ..dynamics.topology import Topology
+from ..jobs import pipeline, registry
+from ..model.description import ModelDescription
 from ..model.errors import ModelError
+from .spec import Parameter, Target, _check_job_numbers, apply_params, core_job
 
 _LOCK = threading.RLock()
 _BASES: OrderedDict[str, Base] = OrderedDict()  # recent sweeps by digest (long-lived workers)
@@ -40,7 +48,6 @@ _MODELS: dict[str, Any] = {}  # topology digest -> Model
 #: grid that differ only in job fields share one description and model
 _TASK_MODELS: OrderedDict[tuple, Any] = OrderedDict()
 TASK_MODEL_CACHE = 64
-_REFERENCES: OrderedDict[tuple, np.ndarray] = OrderedDict()
 #: what this process did: models loaded from the cache, libraries it had to compile
 STATS = {"models_loaded": 0, "libraries_compiled": 0, "tasks": 0}
 
@@ -71,8 +78,6 @@ class Base:
 
     def description(self):
         """The base :class:`ModelDescription` (parsed once)."""
-        from ..model.description import ModelDescription
-
         with _LOCK:
             if self._description is None:
                 self._description = ModelDescription.from_dict(self.fresh_model())
@@ -80,8 +85,6 @@ class Base:
 
     def params(self) -> list:
         """The parameters as :class:`~ropearm.sweep.spec.Parameter` (targets and apply)."""
-        from .spec import Parameter, Target
-
         with _LOCK:
             if self._parameters is None:
                 self._parameters = [
@@ -161,19 +164,16 @@ class _CacheDir:
 
 def core_spec(kind: str, job: dict):
     """The job core's spec of a task's job (its sweep-only fields left out)."""
-    from .. import jobs
-    from .spec import core_job
-
-    return jobs.parse(kind, core_job(kind, job), where="job.")
+    return pipeline.parse(kind, core_job(kind, job), where="job.")
 
 
 def model_options(kind: str, job: dict) -> dict:
     """The ``Model`` options (variant, formulation, Jacobian) a job of ``kind`` needs: the
-    job core's, with the Jacobian also for an implicit reference run."""
-    from .. import jobs
-
-    opts = jobs.model_options(core_spec(kind, job))
-    if kind == "simulation" and job.get("reference_method") == "implicit-midpoint":
+    job core's, with the Jacobian also where a sweep-only setting needs it (an implicit
+    reference run)."""
+    opts = pipeline.model_options(core_spec(kind, job))
+    needs_jacobian = registry.get(kind).sweep.needs_jacobian
+    if needs_jacobian is not None and needs_jacobian(job):
         opts["jacobian"] = True
     opts.pop("capstan")
     return opts
@@ -181,11 +181,6 @@ def model_options(kind: str, job: dict) -> dict:
 
 def base_model(base: Base, description) -> Any:
     """This process's compiled model of the sweep's topology (loaded once per topology)."""
-    from ..codegen.build import CFLAGS, LIB_NAME
-    from ..codegen.cache import cache_dir, compiler, library_key
-    from ..compiled import Model
-    from ..dynamics.topology import Topology
-
     opts = model_options(base.kind, base.job)
     top = Topology.of(description, capstan=base.capstan, **opts)
     key = top.digest()
@@ -262,9 +257,6 @@ def _clean(v: Any) -> Any:
 
 
 def _compute(base: Base, params: dict) -> tuple[dict, str, str]:
-    from ..model.description import ModelDescription
-    from .spec import _check_job_numbers, apply_params
-
     job, model_dict = apply_params(base.job, base.fresh_model, base.params(), params)
     _check_job_numbers(base.kind, job, base.max_steps)
     model = base_model(base, base.description())
@@ -285,96 +277,10 @@ def _compute(base: Base, params: dict) -> tuple[dict, str, str]:
                 while len(_TASK_MODELS) > TASK_MODEL_CACHE:
                     _TASK_MODELS.popitem(last=False)
         model = cached
-    if base.kind == "modal":
-        return _modal(model, job), "succeeded", ""
-    if base.kind == "stability":
-        return _stability(model, job)
-    return _simulation(model, job, base.max_steps)
-
-
-def _modal(model, job: dict) -> dict:
-    from .. import jobs
-
-    res = jobs.execute(core_spec("modal", job), model).value
-    out = dict(res.summary())
-    out.pop("frequencies_hz", None)
-    if res.reduced is not None:
-        out["reduced_f_max_hz"] = res.reduced.f_max_hz
-    out.update({k: v for k, v in res.settings.items() if k.startswith(("paper_", "exact_"))})
-    return out
-
-
-def _stability(model, job: dict) -> tuple[dict, str, str]:
-    from .. import jobs
-
-    outcome = jobs.execute(core_spec("stability", job), model)
-    out = dict(outcome.summary)
-    out.pop("bisection", None)
-    return out, ("succeeded" if outcome.ok else "diverged"), outcome.message
-
-
-def _reference_tip(model, x0, inputs, job: dict) -> np.ndarray:
-    """The tip position at t_end of the reference run (cached per model and settings)."""
-    from ..sim.simulate import simulate
-
-    key = (
-        model.built.key,
-        model.p.tobytes(),
-        np.asarray(x0).tobytes(),
-        json.dumps(inputs, sort_keys=True),
-        job["t_end"],
-        job["reference_dt"],
-        job["reference_method"],
-    )
-    with _LOCK:
-        hit = _REFERENCES.get(key)
-        if hit is not None:
-            _REFERENCES.move_to_end(key)
-            return hit
-    n = max(1, round(job["t_end"] / job["reference_dt"]))
-    ref = simulate(
-        model,
-        x0,
-        t_end=job["t_end"],
-        dt=job["reference_dt"],
-        inputs=inputs,
-        method=job["reference_method"],
-        decimation=max(1, n),
-        energy_limit_factor=job["energy_limit_factor"],
-    )
-    if ref.diverged:
-        raise PhysicsFailure(f"the reference run (reference_dt) {ref.message}")
-    tip = np.array(ref.output("tip_position")[-1])
-    with _LOCK:
-        _REFERENCES[key] = tip
-        while len(_REFERENCES) > 16:
-            _REFERENCES.popitem(last=False)
-    return tip
-
-
-def _simulation(model, job: dict, max_steps: int) -> tuple[dict, str, str]:
-    from .. import jobs
-
-    spec = core_spec("simulation", job)
-    outcome = jobs.execute(spec, model, limits=jobs.JobLimits(max_steps=max_steps))
-    res = outcome.value
-    out = dict(outcome.summary)
-    out["dt_s"] = res.metadata["settings"]["dt_s"]
-    tip = res.output("tip_position")
-    out["tip_x_m"], out["tip_y_m"], out["tip_z_m"] = (float(v) for v in tip[-1])
-    out["tip_displacement_m"] = float(np.linalg.norm(tip[-1] - tip[0]))
-    out["max_constraint_violation_rad"] = float(np.max(res.output("constraint_violation")[:, 0]))
-    if not outcome.ok:
-        return out, "diverged", res.message
-    if job["reference_dt"] is not None:
-        x0 = res.states[0]
-        inputs = jobs.drive_inputs(spec, model.description)
-        out["tip_error_m"] = float(np.linalg.norm(tip[-1] - _reference_tip(model, x0, inputs, job)))
-    return out, "succeeded", ""
+    figures_of = registry.get(base.kind).sweep.figures_of
+    return figures_of(model, core_spec(base.kind, job), job, base.max_steps)
 
 
 def worker_info() -> dict:
     """This process: ropearm version, pid, host, and :data:`STATS` (for ``client.run``)."""
-    from .. import __version__
-
     return {"ropearm": __version__, "pid": os.getpid(), "host": socket.gethostname(), **STATS}

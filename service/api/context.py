@@ -20,7 +20,7 @@ from ..negotiation import preferred
 from ..problems import field_error, problem
 from ..settings import Settings
 from ..store import JobStore
-from ..views import COLLECTIONS, VIEWS
+from ..views import collection_of, view_of
 
 FINISHED = ("succeeded", "failed", "cancelled")
 WAIT_POLL_S = 0.05
@@ -63,9 +63,9 @@ def status_answer(ctx: ServiceContext, kind: str, job_id: str, base: str) -> tup
     try:
         job = get_job(ctx, job_id, kind)
     except HTTPException as exc:
-        path = f"/v1/{COLLECTIONS[kind]}/{job_id}"
+        path = f"/v1/{collection_of(kind)}/{job_id}"
         return exc.status_code, problem(exc.status_code, str(exc.detail), path).body
-    return 200, json.dumps(VIEWS[kind](job, base)).encode()
+    return 200, json.dumps(view_of(kind)(job, base)).encode()
 
 
 def queue_full() -> HTTPException:
@@ -107,7 +107,7 @@ def same_job(existing: dict, kind: str, spec: dict) -> dict:
 
 def submitted_answer(row: dict, new: bool, request: Request) -> JSONResponse:
     """202 with the job's view and Location (200 for an existing Idempotency-Key)."""
-    view = VIEWS[row["kind"]](row, base_url(request))
+    view = view_of(row["kind"])(row, base_url(request))
     return JSONResponse(
         status_code=202 if new else 200, content=view, headers={"Location": view["url"]}
     )
@@ -115,7 +115,7 @@ def submitted_answer(row: dict, new: bool, request: Request) -> JSONResponse:
 
 def listing(ctx: ServiceContext, kind: str, status, offset: int, limit: int, request: Request):
     rows, total = ctx.store.list(status, offset, limit, kind=kind)
-    items = [VIEWS[kind](r, base_url(request)) for r in rows]
+    items = [view_of(kind)(r, base_url(request)) for r in rows]
     return {"total": total, "offset": offset, "limit": limit, "items": items}
 
 
@@ -124,12 +124,12 @@ def cancel_or_delete(ctx: ServiceContext, kind: str, job_id: str, request: Reque
     files). The job's view after the cancel, or as it was before the deletion."""
     job = get_job(ctx, job_id, kind)
     if job["status"] in FINISHED:
-        view = VIEWS[kind](job, base_url(request))
+        view = view_of(kind)(job, base_url(request))
         if not ctx.store.delete(job_id):
             raise HTTPException(409, f"{kind} changed while being deleted; try again")
         return view
     ctx.executor.cancel(job_id)
-    return VIEWS[kind](get_job(ctx, job_id, kind), base_url(request))
+    return view_of(kind)(get_job(ctx, job_id, kind), base_url(request))
 
 
 async def wait_finished(
@@ -171,7 +171,8 @@ async def run_waited(ctx: ServiceContext, job: jobs.Job, request: Request):
     if done is None:  # the client has gone; nobody reads this
         return client_gone(request)
     if done["status"] == "succeeded":
-        body = json.loads(ctx.store.output_path(row["id"], ".json").read_text())
+        kind = jobs.registry.get(row["kind"])
+        body = kind.result.read(ctx.store.result_location(kind, row["id"]))
         summary = body["summary"]
         if not body["ok"]:
             summary["message"] = body["message"]
@@ -185,10 +186,10 @@ async def run_waited(ctx: ServiceContext, job: jobs.Job, request: Request):
 
 
 async def resolve_auto_step(ctx: ServiceContext, job: jobs.Job, request: Request):
-    """A simulation job with ``dt = "auto"`` gets its step now (a step job in a job
+    """A job with ``dt = "auto"`` (a simulation) gets its step now (a step job in a job
     process), so that the step limit is checked before the job is accepted; other jobs as
     they are. A response instead when the step job did not give a step."""
-    if not isinstance(job, jobs.SimulationJob) or job.dt != "auto":
+    if getattr(job, "dt", None) != "auto":
         return job
     await run_in_threadpool(jobs.check, job, ctx.limits)  # the rest first (422 naming it)
     got = await run_waited(ctx, jobs.step_job(job), request)

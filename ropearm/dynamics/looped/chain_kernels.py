@@ -1,9 +1,10 @@
 """Kernels of the chain recursions: one universal joint (a massless cross node and a link
 node) per loop step.
 
-Each kernel repeats, for one joint, the operations of the unrolled recursions in
-:mod:`ropearm.dynamics.chain` and :mod:`ropearm.dynamics.algorithms` on the same spatial
-primitives, so the looped code does the same arithmetic as the unrolled one. Conventions as
+Each kernel calls, for the two nodes of one joint, the per-node steps of
+:mod:`ropearm.dynamics.steps` that the unrolled recursions in :mod:`ropearm.dynamics.chain`
+and :mod:`ropearm.dynamics.algorithms` call node by node, so the looped code does the same
+arithmetic as the unrolled one. Conventions as
 there: motion vectors (angular, linear), force vectors (moment about the node origin, force),
 node coordinates; the cross turns about x of its parent (offset ``offset``, fixed rotation
 ``fixed`` before the joint rotation), the link about y of the cross (offset zero).
@@ -30,6 +31,8 @@ from dataclasses import dataclass
 import casadi as ca
 
 from .. import spatial as sp
+from .. import steps
+from ..steps import Projection
 from .packing import Pack, flat3, mat3
 
 SX = ca.SX
@@ -144,12 +147,6 @@ def articulated_of(v: SX) -> sp.ArticulatedInertia:
     return sp.ArticulatedInertia(mat3(v[0:9]), mat3(v[9:18]), mat3(v[18:27]))
 
 
-def _axis_vector(axis: int, value) -> SX:
-    e = SX.zeros(3, 1)
-    e[axis] = value
-    return e
-
-
 def outward_kernel(relative: bool, mount: bool) -> ca.Function:
     """Forward kinematics and velocities of one joint: carry the parent link's pose and
     twist (:data:`POSE`; with ``relative`` also its twist relative to the platform, for the
@@ -168,20 +165,15 @@ def outward_kernel(relative: bool, mount: bool) -> ca.Function:
         geometry = {"cs": ca.vertcat(cos[0], sin[0], cos[1], sin[1]), "length": s["length"]}
     rot = mat3(c["rw"])
     rwc, pwc = ca.mtimes(rot, rjc), c["pw"] + ca.mtimes(rot, offset)
-    ec, el = _axis_vector(0, s["rate"][0]), _axis_vector(1, s["rate"][1])
-    wc, vc = sp.motion_to_child(c["w"], c["v"], rjc, offset)
-    wc = wc + ec
-    wl, vl = sp.motion_to_child(wc, vc, rjl, ZERO3)
-    wl = wl + el
+    rate_c, rate_l = s["rate"][0], s["rate"][1]
+    wc, vc, cwc, cvc = steps.node_velocity(c["w"], c["v"], rjc, offset, 0, rate_c)
+    wl, vl, cwl, cvl = steps.node_velocity(wc, vc, rjl, ZERO3, 1, rate_l)
     out = {"rw": flat3(ca.mtimes(rwc, rjl)), "pw": pwc + ca.mtimes(rwc, ZERO3), "w": wl, "v": vl}
     if relative:
-        wrc, vrc = sp.motion_to_child(c["w_rel"], c["v_rel"], rjc, offset)
-        wrl, vrl = sp.motion_to_child(wrc + ec, vrc, rjl, ZERO3)
-        out.update({"w_rel": wrl + el, "v_rel": vrl})
-    products = {
-        "cwc": ca.cross(wc, ec), "cvc": ca.cross(vc, ec),
-        "cwl": ca.cross(wl, el), "cvl": ca.cross(vl, el),
-    }  # fmt: skip
+        wrc, vrc = steps.node_twist(c["w_rel"], c["v_rel"], rjc, offset, 0, rate_c)
+        wrl, vrl = steps.node_twist(wrc, vrc, rjl, ZERO3, 1, rate_l)
+        out.update({"w_rel": wrl, "v_rel": vrl})
+    products = {"cwc": cwc, "cvc": cvc, "cwl": cwl, "cvl": cvl}
     joint = {
         **geometry,
         **{name: _without_axis(v, RATE_AXIS[name]) for name, v in products.items()},
@@ -193,26 +185,6 @@ def outward_kernel(relative: bool, mount: bool) -> ca.Function:
 
 def _name(kernel: str, mount: bool) -> str:
     return f"ropearm_k_{kernel}{'_mount' if mount else ''}"
-
-
-def _bias(body: sp.SpatialInertia, w: SX, v: SX, fn: SX, ff: SX) -> tuple[SX, SX]:
-    """``v x* I v - f_ext`` of a body (as ``algorithms._bias_wrenches``)."""
-    hn, hf = body.times(w, v)
-    bn, bf = sp.cross_force(w, v, hn, hf)
-    return bn - fn, bf - ff
-
-
-def _project(ia, pn, pf, axis: int, tau, cw, cv):
-    """One node of the ABA's inward pass: (U, D, u) and the articulated inertia and bias
-    force it hands its parent, in its own coordinates."""
-    ua, ub = ia.times_axis(axis)
-    dd = ua[axis]
-    uu = tau - pn[axis]
-    inv_d = 1.0 / dd
-    projected = ia.minus_outer(ua, ub, inv_d)
-    gain = uu * inv_d
-    cn, cf = projected.times(cw, cv)
-    return (ua, ub, dd, uu), projected, pn + cn + ua * gain, pf + cf + ub * gain
 
 
 def aba_inward_kernel(mount: bool) -> ca.Function:
@@ -228,32 +200,26 @@ def aba_inward_kernel(mount: bool) -> ca.Function:
     r = jd.rates
     body = inertia_of(ld["inertia"])
     ia_l = sp.ArticulatedInertia.of_body(body) + articulated_of(c["ia"])
-    pn_l, pf_l = _bias(body, ld["w"], ld["v"], ld["fn"], ld["ff"])
+    pn_l, pf_l = steps.body_bias(body, ld["w"], ld["v"], ld["fn"], ld["ff"])
     pn_l, pf_l = pn_l + c["pn"], pf_l + c["pf"]
-    link, proj_l, n2, f2 = _project(ia_l, pn_l, pf_l, 1, tau[1], r["cwl"], r["cvl"])
-    ia_c = sp.ArticulatedInertia.zero() + proj_l.to_parent(jd.rjl, ZERO3)
-    pn_c, pf_c = sp.force_to_parent(n2, f2, jd.rjl, ZERO3)
-    pn_c, pf_c = -ZERO3 + pn_c, -ZERO3 + pf_c
-    cross, proj_c, n2c, f2c = _project(ia_c, pn_c, pf_c, 0, tau[0], r["cwc"], r["cvc"])
-    ia_p = proj_c.to_parent(jd.rjc, jd.offset)
-    pn_p, pf_p = sp.force_to_parent(n2c, f2c, jd.rjc, jd.offset)
-    names = ("ua", "ub", "dd", "uu")
-    out = {f"{k}_c": v for k, v in zip(names, cross, strict=True)}
-    out.update({f"{k}_l": v for k, v in zip(names, link, strict=True)})
+    link, ia_up, n_up, f_up = steps.aba_inward(
+        ia_l, pn_l, pf_l, 1, tau[1], r["cwl"], r["cvl"], jd.rjl, ZERO3
+    )
+    # the cross: massless, no applied wrench (as the unrolled chain's cross node)
+    ia_c = sp.ArticulatedInertia.of_body(None) + ia_up
+    pn_c, pf_c = steps.body_bias(None, None, None, ZERO3, ZERO3)
+    pn_c, pf_c = pn_c + n_up, pf_c + f_up
+    cross, ia_p, pn_p, pf_p = steps.aba_inward(
+        ia_c, pn_c, pf_c, 0, tau[0], r["cwc"], r["cvc"], jd.rjc, jd.offset
+    )
+    out = {f"{k}_c": v for k, v in cross._asdict().items()}
+    out.update({f"{k}_l": v for k, v in link._asdict().items()})
     carry_out = ARTICULATED.join({"ia": articulated_flat(ia_p), "pn": pn_p, "pf": pf_p})
     return ca.Function(
         _name("aba_inward", mount),
         [carry, *load, tau, joint],
         [carry_out, PROJECTION.join(out)],
     )
-
-
-def _joint_acceleration(aw, av, rot, offset, cw, cv, projection: tuple, axis: int):
-    ua, ub, dd, uu = projection
-    wi, vi = sp.motion_to_child(aw, av, rot, offset)
-    wi, vi = wi + cw, vi + cv
-    qi = (uu - ca.dot(ua, wi) - ca.dot(ub, vi)) / dd
-    return wi + _axis_vector(axis, qi), vi, qi
 
 
 def aba_outward_kernel(mount: bool) -> ca.Function:
@@ -264,22 +230,17 @@ def aba_outward_kernel(mount: bool) -> ca.Function:
     joint, jd = joint_data(mount)
     r = jd.rates
     projection, p = PROJECTION.sym("projection")
-    cross = (p["ua_c"], p["ub_c"], p["dd_c"], p["uu_c"])
-    link = (p["ua_l"], p["ub_l"], p["dd_l"], p["uu_l"])
-    aw, av, q0 = _joint_acceleration(
+    cross = Projection(p["ua_c"], p["ub_c"], p["dd_c"], p["uu_c"])
+    link = Projection(p["ua_l"], p["ub_l"], p["dd_l"], p["uu_l"])
+    aw, av, q0 = steps.aba_outward(
         c["aw"], c["av"], jd.rjc, jd.offset, r["cwc"], r["cvc"], cross, 0
     )
-    aw, av, q1 = _joint_acceleration(aw, av, jd.rjl, ZERO3, r["cwl"], r["cvl"], link, 1)
+    aw, av, q1 = steps.aba_outward(aw, av, jd.rjl, ZERO3, r["cwl"], r["cvl"], link, 1)
     return ca.Function(
         _name("aba_outward", mount),
         [carry, joint, projection],
         [ca.vertcat(aw, av), ca.vertcat(q0, q1)],
     )
-
-
-def _node_acceleration(aw, av, rot, offset, cw, cv, qdd, axis: int):
-    wi, vi = sp.motion_to_child(aw, av, rot, offset)
-    return wi + cw + _axis_vector(axis, qdd), vi + cv
 
 
 def rnea_outward_kernel(mount: bool, with_rates: bool = True) -> ca.Function:
@@ -291,8 +252,8 @@ def rnea_outward_kernel(mount: bool, with_rates: bool = True) -> ca.Function:
     joint, jd = joint_data(mount, with_rates)
     r = jd.rates
     qdd = SX.sym("qdd", 2)
-    aw, av = _node_acceleration(c["aw"], c["av"], jd.rjc, jd.offset, r["cwc"], r["cvc"], qdd[0], 0)
-    aw, av = _node_acceleration(aw, av, jd.rjl, ZERO3, r["cwl"], r["cvl"], qdd[1], 1)
+    aw, av = steps.rnea_outward(c["aw"], c["av"], jd.rjc, jd.offset, r["cwc"], r["cvc"], 0, qdd[0])
+    aw, av = steps.rnea_outward(aw, av, jd.rjl, ZERO3, r["cwl"], r["cvl"], 1, qdd[1])
     return ca.Function(
         _name("rnea_outward", mount) + ("" if with_rates else "_unit"),
         [carry, joint, qdd],
@@ -310,14 +271,13 @@ def rnea_inward_kernel(mount: bool) -> ca.Function:
     acc, a = ACCEL.sym("acc")
     joint, jd = joint_data(mount, with_rates=False)
     body = inertia_of(ld["inertia"])
-    pn, pf = _bias(body, ld["w"], ld["v"], ld["fn"], ld["ff"])
+    pn, pf = steps.body_bias(body, ld["w"], ld["v"], ld["fn"], ld["ff"])
     an, af = body.times(a["aw"], a["av"])
     pn, pf = pn + an + c["n"], pf + af + c["f"]
-    gen_l = pn[1]
-    pn, pf = sp.force_to_parent(pn, pf, jd.rjl, ZERO3)
-    pn, pf = -ZERO3 + pn, -ZERO3 + pf
-    gen_c = pn[0]
-    pn, pf = sp.force_to_parent(pn, pf, jd.rjc, jd.offset)
+    gen_l, n_up, f_up = steps.rnea_inward(pn, pf, 1, jd.rjl, ZERO3)
+    # the cross: massless, no applied wrench
+    pn, pf = steps.body_bias(None, None, None, ZERO3, ZERO3)
+    gen_c, pn, pf = steps.rnea_inward(pn + n_up, pf + f_up, 0, jd.rjc, jd.offset)
     return ca.Function(
         _name("rnea_inward", mount),
         [carry, *load, acc, joint],

@@ -8,7 +8,6 @@ the others cross one joint, from body ``b`` to body ``b + 1``.
 
 from __future__ import annotations
 
-import itertools
 from dataclasses import dataclass, field
 
 import casadi as ca
@@ -17,19 +16,6 @@ import scipy.sparse as sps
 
 from ...model.description import ElasticityLaw
 from ..topology import Topology
-
-
-def looped_routing_problem(top: Topology) -> str | None:
-    """Why the looped code cannot express the rope routing of ``top`` (None if it can): it
-    needs every division inside one body or from a body to the next one outwards."""
-    for r, bodies in enumerate(top.rope_bodies):
-        for b0, b1 in itertools.pairwise(bodies):
-            if b1 not in (b0, b0 + 1):
-                return (
-                    f"rope {r}: a division from body {b0} to body {b1}; the looped code "
-                    "needs routes that go outwards one body at a time"
-                )
-    return None
 
 
 @dataclass

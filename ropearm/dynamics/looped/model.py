@@ -17,12 +17,15 @@ import numpy as np
 
 from .. import diagnostics as diag
 from .. import spatial as sp
+from .. import steps
 from ..exports import ARG_NAMES, exported_functions, saddle_point_accelerations
+from ..interface import SymbolicDynamics
 from ..layout import input_layout, output_layout, parameter_layout, state_layout
-from ..topology import Topology
+from ..outputs import check_expressions
+from ..topology import Topology, constraint_matrix, group_matrix, looped_routing_problem
 from . import chain_kernels as ck
 from .derived import derived_function, derived_pack, joint_frames
-from .indexing import RopeIndex, group_sum, looped_routing_problem, pair_difference, sparse_dm
+from .indexing import RopeIndex, group_sum, pair_difference, sparse_dm
 from .ropes import rope_network
 
 SX, MX = ca.SX, ca.MX
@@ -66,8 +69,8 @@ def _aba_root_kernel() -> ca.Function:
     carry, c = ck.ARTICULATED.sym("chain")
     body = ck.inertia_of(inertia)
     ia = sp.ArticulatedInertia.of_body(body) + ck.articulated_of(c["ia"])
-    pn, pf = ck._bias(body, w, v, fn, ff)
-    aw, av = ia.solve(-(pn + c["pn"]), -(pf + c["pf"]))
+    pn, pf = steps.body_bias(body, w, v, fn, ff)
+    aw, av = steps.aba_root(ia, pn + c["pn"], pf + c["pf"])
     return ca.Function("ropearm_k_aba_root", [inertia, w, v, fn, ff, carry], [aw, av])
 
 
@@ -77,7 +80,7 @@ def _rnea_root_kernel() -> ca.Function:
     fn, ff, acc = SX.sym("fn", 3), SX.sym("ff", 3), SX.sym("acc", 6)
     carry = SX.sym("chain", 6)
     body = ck.inertia_of(inertia)
-    pn, pf = ck._bias(body, w, v, fn, ff)
+    pn, pf = steps.body_bias(body, w, v, fn, ff)
     an, af = body.times(acc[0:3], acc[3:6])
     pn, pf = pn + an + carry[0:3], pf + af + carry[3:6]
     return ca.Function("ropearm_k_rnea_root", [inertia, w, v, fn, ff, acc, carry], [pf, pn])
@@ -157,8 +160,9 @@ def _inward_pass(kernel_of, name: str, carry: MX, mount: list[MX], chain: list[M
     return final, first, [_reversed(r) for r in rest]
 
 
-class LoopedModel:
-    """Symbols, expressions and CasADi functions of one topology (and variant), looped."""
+class LoopedModel(SymbolicDynamics):
+    """Symbols, expressions and CasADi functions of one topology (and variant), looped
+    (the :class:`~ropearm.dynamics.interface.SymbolicDynamics` of a looped topology)."""
 
     def __init__(self, top: Topology) -> None:
         problem = looped_routing_problem(top)
@@ -212,8 +216,6 @@ class LoopedModel:
     def _full_coordinates(self, X: dict) -> tuple[MX, MX]:
         if self.top.formulation != "reduced":
             return X["joint_angles"], X["joint_rates"]
-        from ..symbolic import group_matrix
-
         t = sparse_dm(group_matrix(self.top)[6:, 6:])
         return ca.mtimes(t, X["group_angles"]), ca.mtimes(t, X["group_rates"])
 
@@ -285,9 +287,12 @@ class LoopedModel:
             self.qdd = self._aba()
         elif self.top.formulation == "reduced":
             self.qdd = self._reduced()
-        else:
+        else:  # expansion: M a = b + G^T lambda, G a = stabilisation
             self._expansion_parts(par)
-            return
+            self.qdd = saddle_point_accelerations(
+                self.mass_matrix_expr, self.bias_expr, constraint_matrix(self.top),
+                self.stab_rhs,
+            )  # fmt: skip
         self.xdot = ca.vertcat(self.kinematic_rates, self.qdd)
 
     def _aba(self) -> MX:
@@ -360,16 +365,12 @@ class LoopedModel:
 
     def _reduced(self) -> MX:
         """Group-coordinate accelerations of ``T^T M T a_r = T^T b``."""
-        from ..symbolic import group_matrix
-
         t = group_matrix(self.top)
         m_r = ca.mtimes(sparse_dm(t.T), self._mass_columns(t))
         rhs = ca.mtimes(sparse_dm(t.T), self._bias())
         return _cholesky_kernel(t.shape[1])(m_r, rhs)
 
     def _expansion_parts(self, par: dict) -> None:
-        from ..symbolic import constraint_matrix
-
         nv = 6 + self.top.n_joints
         self.mass_matrix_expr = self._mass_columns(np.eye(nv))
         self.bias_expr = self._bias()
@@ -382,6 +383,15 @@ class LoopedModel:
         """M(q) in full coordinates (platform twist, joint rates): one unit-acceleration
         Newton-Euler pass per column, O(N^2)."""
         return self._mass_columns(np.eye(6 + self.top.n_joints))
+
+    def inverse_dynamics_residual(self, acc: MX) -> MX:
+        """``M(q) a - b(x, u)`` in the formulation's velocity coordinates (as
+        :meth:`SymbolicModel.inverse_dynamics_residual`): ``T^T`` times the full residual of
+        ``T acc`` when reduced."""
+        if self.top.formulation != "reduced":
+            return self.full_residual(acc)
+        t = group_matrix(self.top)
+        return ca.mtimes(sparse_dm(t.T), self.full_residual(ca.mtimes(sparse_dm(t), acc)))
 
     def full_residual(self, acc: MX) -> MX:
         """``M(q) a - b(x, u)`` in full coordinates for full-coordinate accelerations ``acc``
@@ -419,6 +429,8 @@ class LoopedModel:
         )
 
     def _outputs(self) -> MX:
+        """The output vector y: every block declared in
+        :data:`~ropearm.dynamics.outputs.OUTPUTS`, in the order of :func:`output_layout`."""
         top, n = self.top, self.top.n_links
         last_rot = ck.mat3(self.rw[:, n])
         blocks = {
@@ -437,6 +449,7 @@ class LoopedModel:
             "angular_momentum": self.angular_momentum,
             "com": self.com,
         }
+        check_expressions(blocks, "LoopedModel")
         parts = []
         for name, shape in self.y_layout.blocks:
             block = blocks[name]
@@ -446,16 +459,6 @@ class LoopedModel:
         return ca.vertcat(*parts)
 
     # ------------------------------------------------------------------ functions
-    def _expansion_ode(self) -> ca.Function:
-        """xdot of the expansion formulation: M a = b + G^T lambda, G a = stabilisation."""
-        from ..symbolic import constraint_matrix
-
-        g = constraint_matrix(self.top)
-        self.qdd = saddle_point_accelerations(self.mass_matrix_expr, self.bias_expr, g,
-                                              self.stab_rhs)  # fmt: skip
-        self.xdot = ca.vertcat(self.kinematic_rates, self.qdd)
-        return self._ode()
-
     def _ode(self) -> ca.Function:
         return ca.Function(
             "ropearm_ode", [self.x, self.u, self.p, self.d], [self.xdot], ARG_NAMES, ["xdot"]
@@ -464,24 +467,20 @@ class LoopedModel:
     def functions(self) -> dict[str, ca.Function]:
         """The CasADi functions the generated C library exports
         (:func:`~ropearm.dynamics.exports.exported_functions`)."""
-        ode = self._expansion_ode() if self.top.formulation == "expansion" else self._ode()
-        return exported_functions(self, self.derived, ode)
+        return exported_functions(self, self.derived, self._ode())
 
     def analysis_functions(self) -> dict[str, ca.Function]:
         """Functions of (x, u, p) for analysis and tests (the derived parameters computed
         inside), as :meth:`SymbolicModel.analysis_functions`."""
-        if self.top.formulation == "expansion" and self.xdot is None:
-            self._expansion_ode()
         exprs = {
             "outputs": self.y,
             "joint_forces": self.joint_forces,
             "rope_wrenches": self.rope_wrenches,
             "kinetic_energy": self.kinetic_energy,
             "potential_energy": self.potential_energy,
+            "xdot": self.xdot,
+            "qdd": self.qdd,
         }
-        if self.xdot is not None:
-            exprs["xdot"] = self.xdot
-            exprs["qdd"] = self.qdd
         inner = ca.Function("inner", [self.x, self.u, self.p, self.d], list(exprs.values()))
         x, u, p = (MX.sym(n, s.shape) for n, s in zip("xup", (self.x, self.u, self.p),
                                                       strict=True))  # fmt: skip

@@ -78,6 +78,6 @@ async def fmu(
     done = await built_fmu(ctx, job, request)
     if isinstance(done, JSONResponse):
         return done
-    path = ctx.store.output_path(done["id"], ".fmu")
+    path = ctx.store.result_location(jobs.registry.get("fmu"), done["id"])
     name = f"{preset_name}-{variant}-fmi{fmi}.fmu"
     return FileResponse(path, media_type=BINARY, filename=name)
