@@ -149,6 +149,21 @@ def fmu_method_code(name: Any) -> int:
     return int(FmuMethodCode[IntegrationMethod(fmu_method(name)).name])
 
 
+# --------------------------------------------------------------------- job settings
+#: the FMI versions of the FMUs
+FmiVersion = Literal[2, 3]
+FMI_VERSIONS: tuple[int, ...] = get_args(FmiVersion)
+#: how the reel-in rate inputs enter a linearization (docs/linearization.md)
+RateInputs = Literal["tied", "integrated", "separate"]
+RATE_INPUTS: tuple[str, ...] = get_args(RateInputs)
+#: how a sweep combines its parameters' values (docs/sweeps.md)
+SweepMode = Literal["grid", "zip", "random"]
+SWEEP_MODES: tuple[str, ...] = get_args(SweepMode)
+#: the plots of a sweep's table
+SweepPlot = Literal["generic", "fmax-vs-stiffness", "step-bound-vs-modulus"]
+SWEEP_PLOTS: tuple[str, ...] = get_args(SweepPlot)
+
+
 # -------------------------------------------------------------------------------- checks
 def check_enumeration(enum_cls: type[enum.Enum], names: tuple[Any, ...]) -> None:
     """Raise unless the values of ``enum_cls`` are ``names``, in order."""
@@ -191,13 +206,17 @@ __all__ = [
     "ELASTIC_FORMULATION",
     "ENUMERATIONS",
     "EXPLICIT_METHODS",
+    "FMI_VERSIONS",
     "FMU_METHODS",
     "FMU_METHOD_ALIASES",
     "FMU_METHOD_NAMES",
     "FORMULATIONS",
     "IMPLICIT_METHODS",
     "MODAL_VARIANTS",
+    "RATE_INPUTS",
     "SIMULATION_METHODS",
+    "SWEEP_MODES",
+    "SWEEP_PLOTS",
     "VARIANTS",
     "VARIANT_FORMULATIONS",
     "Codegen",
@@ -205,6 +224,7 @@ __all__ = [
     "CodegenMode",
     "ElasticityLaw",
     "ExplicitMethod",
+    "FmiVersion",
     "FmuMethod",
     "FmuMethodCode",
     "FmuMethodName",
@@ -214,8 +234,11 @@ __all__ = [
     "ModalVariant",
     "ModelFormulation",
     "ModelVariant",
+    "RateInputs",
     "RopeLaw",
     "SimulationMethod",
+    "SweepMode",
+    "SweepPlot",
     "Variant",
     "check_enumeration",
     "check_subset",

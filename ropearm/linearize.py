@@ -56,6 +56,7 @@ from ._version import __version__
 from .compiled import Model
 from .dynamics.layout import STATE_BLOCK_UNITS
 from .dynamics.topology import Topology, constraint_matrix, group_matrix
+from .enums import RATE_INPUTS
 from .fileio import atomic_write
 from .model.errors import ModelError
 
@@ -88,7 +89,6 @@ OUTPUT_UNITS = {
 EXTRA_OUTPUTS = ("platform_attitude", "tip_attitude", "group_bending_rate")
 NONSMOOTH_OUTPUTS = ("constraint_violation",)  # max |.|: no derivative at the straight arm
 DEFAULT_OUTPUTS = ("group_bending", "group_bending_rate", "tip_position", "tip_attitude")
-RATE_INPUTS = ("tied", "integrated", "separate")
 INPUT_ALIASES = {"l_drive": "drive", "motor_tension": "drive", "l_drive_rate": "drive_rate"}
 FORMATS = (".npz", ".mat", ".json")
 _ARRAYS = ("A", "B", "C", "D", "x_op", "u_op", "y_op", "xdot_op")

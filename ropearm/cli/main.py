@@ -13,9 +13,11 @@ from typing import Any
 from ..enums import (
     CODEGEN_CHOICES,
     EXPLICIT_METHODS,
+    FMI_VERSIONS,
     FMU_METHOD_NAMES,
     FORMULATIONS,
     MODAL_VARIANTS,
+    RATE_INPUTS,
     SIMULATION_METHODS,
     VARIANTS,
 )
@@ -491,7 +493,7 @@ def parser() -> argparse.ArgumentParser:
     model_args(s)
     s.add_argument("--variant", default="elastic", choices=list(VARIANTS))
     s.add_argument("--formulation", choices=list(FORMULATIONS))
-    s.add_argument("--fmi", type=int, default=2, choices=[2, 3])
+    s.add_argument("--fmi", type=int, default=2, choices=list(FMI_VERSIONS))
     s.add_argument(
         "--method",
         default="rk4",
@@ -520,7 +522,7 @@ def parser() -> argparse.ArgumentParser:
         help="comma-separated output names (default: group_bending,group_bending_rate,"
         "tip_position)",
     )
-    s.add_argument("--rate-inputs", default="tied", choices=["tied", "integrated", "separate"])
+    s.add_argument("--rate-inputs", default="tied", choices=list(RATE_INPUTS))
     s.add_argument("--reduce", action="store_true", help="expansion: constraint manifold only")
     s.add_argument("--out", metavar="SS.mat", help="save as .mat, .npz or .json")
     s.add_argument("--json", action="store_true", help="print one JSON object")

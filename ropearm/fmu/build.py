@@ -27,7 +27,7 @@ from ..codegen.cache import cache_dir
 from ..codegen.compile import Job, Progress, compile_objects, generated_kind, link_shared
 from ..codegen.scratch import clean_abandoned, scratch_dir
 from ..compiled import Model
-from ..enums import FMU_METHOD_ALIASES, IMPLICIT_METHODS, fmu_method
+from ..enums import FMI_VERSIONS, FMU_METHOD_ALIASES, IMPLICIT_METHODS, fmu_method
 from .sources import fmu_source_dir, method_codes
 from .structure import Dependencies, dependencies
 from .units import BASE_UNITS, DISPLAY_UNITS, check_unit
@@ -408,8 +408,8 @@ def build_fmu(
     integration method (:data:`METHODS`)."""
     from ..model.errors import ModelError
 
-    if fmi not in (2, 3):
-        raise ModelError("fmi", f"must be 2 or 3, got {fmi!r}")
+    if fmi not in FMI_VERSIONS:
+        raise ModelError("fmi", f"must be one of {list(FMI_VERSIONS)}, got {fmi!r}")
     try:
         method = fmu_method(method)  # the canonical name: an alias builds the same FMU
     except ValueError as exc:

@@ -45,6 +45,7 @@ from typing import Any
 
 import numpy as np
 
+from ..enums import SWEEP_MODES, SWEEP_PLOTS
 from ..jobs import pipeline, registry
 from ..jobs.registry import SweepFacet
 from ..jobs.types import JobLimits
@@ -52,11 +53,11 @@ from ..model.description import ModelDescription
 from ..model.errors import ModelError
 
 FORMAT = "ropearm.sweep/1"
-MODES = ("grid", "zip", "random")
+MODES = SWEEP_MODES
 APPLY = ("set", "scale")
 VALUE_KEYS = ("values", "linspace", "geomspace")
 RANDOM_KEYS = ("uniform", "loguniform")
-PLOTS = ("generic", "fmax-vs-stiffness", "step-bound-vs-modulus")
+PLOTS = SWEEP_PLOTS
 
 #: default limits of :func:`load_spec` (the service may pass its own)
 TASK_LIMIT = 100_000

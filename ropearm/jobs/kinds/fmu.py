@@ -3,11 +3,10 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Literal
 
 from pydantic import Field, StrictBool
 
-from ...enums import IMPLICIT_METHODS, fmu_method
+from ...enums import IMPLICIT_METHODS, FmiVersion, fmu_method
 from ...model.errors import ModelError
 from .. import registry
 from ..pipeline import checked_model, model_name, variant_options
@@ -20,7 +19,7 @@ class FmuJob(ModelChoice):
 
     variant: Variant = "elastic"
     formulation: Formulation | None = None
-    fmi: Literal[2, 3] = 2
+    fmi: FmiVersion = 2
     method: FmuMethodName = "rk4"
     internal_step: float | None = Field(
         None,

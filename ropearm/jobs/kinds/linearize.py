@@ -3,10 +3,9 @@ rest, by automatic differentiation (:func:`ropearm.linearize.linearize`)."""
 
 from __future__ import annotations
 
-from typing import Literal
-
 from pydantic import Field, StrictBool
 
+from ...enums import RateInputs
 from ...linearize import available_outputs, linearize
 from ...model.errors import ModelError
 from .. import registry
@@ -29,7 +28,7 @@ class LinearizeJob(ModelChoice):
         max_length=64,
         description="output blocks by name (ropearm.linearize.available_outputs)",
     )
-    rate_inputs: Literal["tied", "integrated", "separate"] = Field(
+    rate_inputs: RateInputs = Field(
         "tied", description="how the reel-in rate inputs enter (docs/linearization.md)"
     )
     reduce: StrictBool = Field(

@@ -11,6 +11,7 @@ from typing import Any, Literal
 from pydantic import BaseModel, ConfigDict, Field
 
 from ...dynamics.topology import Topology
+from ...enums import SweepMode, SweepPlot
 from ...model.description import ModelDescription
 from .. import registry
 from ..pipeline import check_model_size
@@ -41,12 +42,12 @@ class SweepJob(BaseModel):
     figures: list[str] | None = Field(
         None, description="figures to collect (default: the job kind's usual figures)"
     )
-    mode: Literal["grid", "zip", "random"] = "grid"
+    mode: SweepMode = "grid"
     samples: int | None = Field(None, ge=1, description="random mode: number of tasks")
     seed: int | None = Field(None, ge=0, description="random mode: seed")
     retries: int = Field(2, ge=0, le=10, description="attempts after a task's first failure")
     batch_size: int | None = Field(None, ge=1, le=10_000, description="tasks per Dask task")
-    plot: Literal["generic", "fmax-vs-stiffness", "step-bound-vs-modulus"] = "generic"
+    plot: SweepPlot = "generic"
 
 
 def normalise(job: SweepJob) -> dict[str, Any]:
