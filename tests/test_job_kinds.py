@@ -186,3 +186,22 @@ def test_the_kind_check_catches_a_kind_test():
     ):
         assert kind_tests(source), source
     assert kind_tests("x = kind == 'fmax-vs-stiffness'\n") == []
+
+
+@pytest.mark.parametrize("name", jobs.KINDS)
+def test_a_run_that_is_not_ok_fails_the_job_only_where_its_kind_says(tmp_path, name):
+    """A diverged simulation or an unconverged plan fails its job with the run's message;
+    an analysis without a step bound (and the others) succeeds, its result saying why."""
+    from ropearm.service.runner import record_outcome
+    from ropearm.service.store import JobStore
+
+    store = JobStore(tmp_path)
+    row, _ = store.create(name, {}, 0.0)
+    store.set_status(row["id"], "running")
+    kind = registry.get(name)
+    record_outcome(store, row["id"], kind, jobs.JobOutcome(name, None, {"x": 1.0}, False, "why"))
+    done = store.get(row["id"])
+    expected = "failed" if name in ("simulation", "plan") else "succeeded"
+    assert done["status"] == expected
+    assert done["error"] == ("why" if expected == "failed" else None)
+    assert done["summary"] == ({"x": 1.0} if name in ("simulation", "plan", "sweep") else None)
