@@ -325,11 +325,8 @@ class JobStore:
         return self.location(self.data_dir, kind, job_id)
 
     def result_path(self, job_id: str) -> Path:
-        return self.results / f"{job_id}.npz"
-
-    def output_path(self, job_id: str, suffix: str) -> Path:
-        """Where a job process writes an analysis (``.json``) or an FMU (``.fmu``)."""
-        return self.results / f"{job_id}{suffix}"
+        """The result file of a simulation job (a SimulationResult, ``.npz``)."""
+        return self.result_location(registry.get("simulation"), job_id)
 
     def partial_path(self, job_id: str) -> Path:
         """The samples so far of a running job (rewritten atomically every few seconds)."""

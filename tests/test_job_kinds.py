@@ -205,3 +205,21 @@ def test_a_run_that_is_not_ok_fails_the_job_only_where_its_kind_says(tmp_path, n
     assert done["status"] == expected
     assert done["error"] == ("why" if expected == "failed" else None)
     assert done["summary"] == ({"x": 1.0} if name in ("simulation", "plan", "sweep") else None)
+
+
+def test_a_kind_registered_in_the_server_reaches_its_job_processes(toy, tmp_path, monkeypatch):
+    """A kind registered in the server's own process (no ROPEARM_JOB_KINDS): the executor
+    hands its module to the job process, which runs the job."""
+    from fastapi.testclient import TestClient
+    from helpers_service import wait_for
+    from ropearm.service.app import create_app
+    from ropearm.service.settings import Settings
+
+    monkeypatch.delenv("ROPEARM_JOB_KINDS", raising=False)
+    app = create_app(Settings(data_dir=tmp_path, workers=1))
+    with TestClient(app, base_url="http://127.0.0.1") as client:
+        posted = client.post("/v1/toys", json={"scale": 2.0})
+        assert posted.status_code == 202, posted.text
+        done = wait_for(client, posted.json()["id"], collection="toys")
+        assert done["status"] == "succeeded", done
+        assert done["summary"]["total_mass_kg"] == pytest.approx(2.0 * small_mass(), rel=1e-12)

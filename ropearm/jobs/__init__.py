@@ -43,8 +43,9 @@ from .registry import JobKind, ResultFiles, SweepFacet, register
 from .specs import ModelChoice
 from .types import CheckedJob, JobLimits, JobOutcome, ProgressFn, RunContext
 
-#: the built-in kinds' names and specs (the registry holds every kind: registry.names())
-KINDS = ("simulation", "modal", "stability", "fmu", "sweep", "step", "linearize", "plan")
+#: the built-in kinds' names and specs, as registered by .kinds above (the registry holds
+#: every kind, one's own too: registry.names())
+KINDS = tuple(registry.names())
 JOB_TYPES = {name: registry.get(name).spec for name in KINDS}
 Job = SimulationJob | ModalJob | StabilityJob | FmuJob | SweepJob | StepJob | LinearizeJob | PlanJob
 

@@ -204,16 +204,14 @@ def run(
     limits: JobLimits | None = None,
     out: str | Path | None = None,
     options: Mapping[str, Any] | None = None,
-    sweep_options: Mapping[str, Any] | None = None,
 ) -> JobOutcome:
     """Check, build and run ``job``. ``snapshot`` receives the partial result of a running
     simulation every ``limits.snapshot_s`` seconds; ``out`` is where a kind that writes its
     own result puts it (an FMU's file, a sweep's folder; required for those kinds);
-    ``options`` go to the kind's run (a sweep's: scheduler, workers, resume, cancel, ...;
-    ``sweep_options`` is their older name)."""
+    ``options`` go to the kind's run (a sweep's: scheduler, workers, resume, cancel, ...)."""
     limits = limits or JobLimits()
     check(job, limits)
-    ctx = _context(progress, snapshot, limits, out, {**(sweep_options or {}), **(options or {})})
+    ctx = _context(progress, snapshot, limits, out, options or {})
     kind = registry.of(job)
     if kind.run is not None:
         return kind.run(job, ctx)

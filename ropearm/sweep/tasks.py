@@ -52,10 +52,6 @@ TASK_MODEL_CACHE = 64
 STATS = {"models_loaded": 0, "libraries_compiled": 0, "tasks": 0}
 
 
-class PhysicsFailure(Exception):
-    """The physics did not give a result (for example no stable step): status diverged."""
-
-
 @dataclass
 class Base:
     """What every task of a sweep shares (sent to the workers compressed, parsed once)."""
@@ -224,8 +220,6 @@ def run_task(
         figures, status, error = _compute(base, params)
     except ModelError as exc:
         status, error = "invalid", str(exc)
-    except PhysicsFailure as exc:
-        status, error = "diverged", str(exc)
     except Exception as exc:
         status = "failed"
         tb = traceback.extract_tb(exc.__traceback__)

@@ -14,10 +14,10 @@ ROUTERS = [
     fmus.router,
     presets.router,
 ]
-#: the job kinds the resource files serve (``step``: through a simulation's ``dt: "auto"``)
-SERVED_KINDS = {"simulation", "sweep", "plan", "modal", "stability", "linearize", "fmu", "step"}
 
 
 def routers() -> list[APIRouter]:
-    """Every router of the app: the resources', then those of the other registered kinds."""
-    return [*ROUTERS, *kinds.kind_routers(SERVED_KINDS)]
+    """Every router of the app: the resources', then those of the registered kinds whose
+    collection no resource file serves."""
+    paths = {route.path for router in ROUTERS for route in router.routes}
+    return [*ROUTERS, *kinds.kind_routers(paths)]

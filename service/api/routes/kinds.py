@@ -66,11 +66,11 @@ def kind_router(kind: registry.JobKind) -> APIRouter:
     return router
 
 
-def kind_routers(served: set[str]) -> list[APIRouter]:
-    """A router for every registered kind with a collection that no resource file in
-    ``served`` covers."""
+def kind_routers(served_paths: set[str]) -> list[APIRouter]:
+    """A router for every registered kind with a collection whose path (``/v1/<collection>``)
+    is not among ``served_paths`` (the resource files' routes)."""
     return [
         kind_router(kind)
         for kind in registry.kinds()
-        if kind.collection is not None and kind.name not in served
+        if kind.collection is not None and f"/v1/{kind.collection}" not in served_paths
     ]
