@@ -101,6 +101,17 @@ ElasticityLaw = names_enum(
 )
 
 
+# ------------------------------------------------------------------------------- obstacles
+#: the primitives of an obstacle (MODEL.md section 7; the pair functions of
+#: :mod:`ropearm.dynamics.distance`)
+ObstacleShape = Literal["halfspace", "sphere", "capsule", "box"]
+OBSTACLE_SHAPES: tuple[str, ...] = get_args(ObstacleShape)
+#: the frame an obstacle is fixed in: the world (the target satellite, momentum exchanged
+#: with the world) or the platform (the servicer's own body, internal)
+ObstacleFrame = Literal["world", "platform"]
+OBSTACLE_FRAMES: tuple[str, ...] = get_args(ObstacleFrame)
+
+
 # ---------------------------------------------------------------------- integration methods
 #: the explicit Runge-Kutta methods (the tableaux of :mod:`ropearm.sim.tableaux`)
 ExplicitMethod = Literal["euler", "rk2", "rk3", "rk4"]

@@ -87,7 +87,15 @@ OUTPUT_UNITS = {
 }
 # outputs computed here in addition to the model's output layout
 EXTRA_OUTPUTS = ("platform_attitude", "tip_attitude", "group_bending_rate")
-NONSMOOTH_OUTPUTS = ("constraint_violation",)  # max |.|: no derivative at the straight arm
+#: outputs without a derivative where they switch: max |.| (no derivative at the straight
+#: arm) and the contact's least and largest values over the pairs
+NONSMOOTH_OUTPUTS = (
+    "constraint_violation",
+    "body_clearance",
+    "min_clearance",
+    "closest_pair",
+    "max_contact_force",
+)
 DEFAULT_OUTPUTS = ("group_bending", "group_bending_rate", "tip_position", "tip_attitude")
 INPUT_ALIASES = {"l_drive": "drive", "motor_tension": "drive", "l_drive_rate": "drive_rate"}
 FORMATS = (".npz", ".mat", ".json")

@@ -226,6 +226,25 @@ def stability_analysis(
 #: the automatic step is this fraction of the predicted stability bound
 AUTO_STEP_SAFETY = 0.9
 
+#: the effective mass of a contact at a link's capsule, as a fraction of the body's mass:
+#: a free slender rod pushed sideways at its end (m / 4), the lightest a chain link can be
+CONTACT_MASS_FRACTION = 0.25
+
+
+def contact_frequency_hz(description) -> float:
+    """The highest contact frequency (Hz) of a description's obstacles, 0 without any:
+    ``sqrt(k_c / m_c) / (2 pi)`` with ``k_c`` the contact's linearised stiffness at its
+    ``reference_force_n`` (:meth:`~ropearm.model.environment.ContactParameters.
+    linearised_stiffness_n_per_m`) and ``m_c`` :data:`CONTACT_MASS_FRACTION` of the lightest
+    capsule's body (a link; the last one with the tip's mass)."""
+    if not description.obstacles:
+        return 0.0
+    masses = [lk.mass_kg for lk in description.links]
+    masses[-1] += description.tip.mass_kg
+    m_c = CONTACT_MASS_FRACTION * min(masses)
+    k_c = max(o.contact.linearised_stiffness_n_per_m() for o in description.obstacles)
+    return math.sqrt(k_c / m_c) / (2.0 * math.pi)
+
 
 def auto_step(model: Model, method: str = "rk4", *, grid_s: float | None = None) -> float:
     """The automatic fixed step (s) of ``model``: the one rule behind ``dt = "auto"`` in
@@ -236,8 +255,10 @@ def auto_step(model: Model, method: str = "rk4", *, grid_s: float | None = None)
     the RK4 bound, where it is accurate) for the model's variant: the elastic spectrum for
     ``elastic``; the exactly constrained rigid-connecting spectrum (reduced to group
     coordinates) for ``rigid-connecting`` and for ``rigid`` (which has no rope stiffness
-    left: the bound is then conservative). With ``grid_s``, the largest ``grid_s / n``
-    (n = 1, 2, ...) at or below it, so that the steps land on a grid of ``grid_s`` seconds.
+    left: the bound is then conservative). With obstacles, the step also resolves the
+    stiffest contact: ``f_max`` is at least :func:`contact_frequency_hz`. With ``grid_s``,
+    the largest ``grid_s / n`` (n = 1, 2, ...) at or below it, so that the steps land on a
+    grid of ``grid_s`` seconds.
     """
     tab_name = method if method in EXPLICIT_METHODS else "rk4"
     elastic = model if model.variant == "elastic" else model.with_variant("elastic")
@@ -247,6 +268,9 @@ def auto_step(model: Model, method: str = "rk4", *, grid_s: float | None = None)
     else:
         res = stability_analysis(elastic, tab_name, variant="rigid-connecting")
         bound = res.extra["reduced_predicted_dt_max_s"]
+    f_contact = contact_frequency_hz(model.description)
+    if f_contact > 0.0:
+        bound = min(bound, res.beta_imag / (2.0 * math.pi * f_contact))
     if not (bound > 0.0 and math.isfinite(bound)):
         raise ValueError(
             f"dt: {method} has no stability interval on the imaginary axis, so there is no "

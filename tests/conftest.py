@@ -36,6 +36,22 @@ def small_capstan_model() -> ropearm.Model:
 
 
 @pytest.fixture(scope="session")
+def small_obstacles_model() -> ropearm.Model:
+    """The small preset with a world-fixed wall beyond its tip and a platform-fixed sphere
+    beside it (both clear of the straight arm)."""
+    d = preset("small").to_dict()
+    d["environment"] = {
+        "obstacles": [
+            {"name": "wall", "shape": "halfspace", "position_m": [0, 0, 1.0],
+             "quaternion_wxyz": [0, 1, 0, 0]},
+            {"name": "ball", "shape": "sphere", "frame": "platform",
+             "position_m": [0.1, 0, 0.75], "radius_m": 0.05},
+        ]
+    }  # fmt: skip
+    return ropearm.Model(ropearm.ModelDescription.from_dict(d))
+
+
+@pytest.fixture(scope="session")
 def paper_model() -> ropearm.Model:
     return ropearm.Model(preset("paper"))
 

@@ -35,7 +35,7 @@ from helpers_system import STRICT_ENV, strict
 import ropearm
 from ropearm.dynamics.rotations import quat_to_matrix
 from ropearm.export import from_mujoco, to_mjcf, to_mujoco, to_urdf, velocity_transform
-from ropearm.export.geometry import all_joint_names, hooke_ropes
+from ropearm.export.geometry import all_joint_names, contact_capsules, hooke_ropes
 from ropearm.modal import mass_matrix, modal_analysis
 
 REL_TOL = 1e-9  # agreement of two double-precision evaluations of the same model
@@ -380,3 +380,40 @@ def test_cli_refuses_bad_input(tmp_path):
     proc = run_cli("--format", "urdf", "small", "--timestep", "1e-4", "-o", str(out))
     assert proc.returncode == 2 and "--timestep" in proc.stderr
     assert not out.exists()
+
+
+def test_the_mjcf_scene_gives_ropearm_s_distances(mj, small_obstacles_model):
+    """The exported scene (the arm's contact capsules and every obstacle as a geom, world-
+    and platform-fixed): MuJoCo's ``mj_geomDistance`` of every capsule-obstacle pair equals
+    ropearm's ``clearance`` output at random states, to 1e-9 m."""
+    data = small_obstacles_model.description.to_dict()
+    data["environment"]["obstacles"] += [
+        {"name": "bar", "shape": "capsule", "position_m": [-0.05, 0.07, 0.7], "radius_m": 0.02,
+         "length_m": 0.2, "quaternion_wxyz": [0.9238795325112867, 0.3826834323650898, 0, 0]},
+        {"name": "block", "shape": "box", "frame": "platform", "position_m": [-0.09, -0.02, 0.85],
+         "half_extents_m": [0.04, 0.05, 0.03],
+         "quaternion_wxyz": [0.9659258262890683, 0, 0, 0.25881904510252074]},
+    ]  # fmt: skip
+    model = ropearm.Model(ropearm.ModelDescription.from_dict(data))
+    mjm = mj.MjModel.from_xml_string(to_mjcf(model.description))
+    mjd = mj.MjData(mjm)
+    names = [c.name for c in contact_capsules(model.description)]
+    geoms = [mj.mj_name2id(mjm, mj.mjtObj.mjOBJ_GEOM, n) for n in names]
+    obstacles = [
+        mj.mj_name2id(mjm, mj.mjtObj.mjOBJ_GEOM, o.name) for o in model.description.obstacles
+    ]
+    rng = np.random.default_rng(2)
+    top = model.topology
+    for _ in range(5):
+        x = np.zeros(model.nx)
+        x[:3] = rng.normal(size=3) * 0.1
+        q = rng.normal(size=4)
+        x[3:7] = q / np.linalg.norm(q)
+        x[7 : 7 + top.n_joints] = rng.uniform(-0.1, 0.1, top.n_joints)
+        clearance = model.outputs(x)["clearance"].reshape(top.n_capsules, top.n_obstacles)
+        mjd.qpos[:], mjd.qvel[:] = to_mujoco(x)
+        mj.mj_kinematics(mjm, mjd)
+        for c, g in enumerate(geoms):
+            for o, h in enumerate(obstacles):
+                d = mj.mj_geomDistance(mjm, mjd, g, h, 10.0, None)
+                assert d == pytest.approx(clearance[c, o], abs=1e-9), (names[c], o)

@@ -4,6 +4,7 @@ articulated-body algorithm (:mod:`ropearm.dynamics.steps`) and one table of outp
 
 from __future__ import annotations
 
+import dataclasses
 import re
 
 import casadi as ca
@@ -141,7 +142,11 @@ def test_the_unrolled_aba_and_the_looped_kernels_share_the_steps():
 
 # ---------------------------------------------------------------------- the output table
 def test_the_output_layout_is_the_declared_table():
-    top = Topology.of(preset("small"))
+    """An arm alone has the declared outputs without the contact ones; with an obstacle,
+    every declared output, in table order."""
+    alone = Topology.of(preset("small"))
+    assert [n for n, _ in output_layout(alone).blocks] == [d.name for d in OUTPUTS if not d.contact]
+    top = dataclasses.replace(alone, obstacles=(("sphere", "world"),))
     layout = output_layout(top)
     assert [n for n, _ in layout.blocks] == [d.name for d in OUTPUTS]
     for decl in OUTPUTS:
@@ -160,7 +165,9 @@ def _matching(vars_, template: str) -> list:
     return [v for v in vars_ if pattern.fullmatch(v.name)]
 
 
-def test_every_declared_output_reaches_the_csv_header_and_the_fmu(small_model):
+@pytest.mark.parametrize("fixture", ["small_model", "small_obstacles_model"])
+def test_every_declared_output_reaches_the_csv_header_and_the_fmu(fixture, request):
+    small_model = request.getfixturevalue(fixture)
     result = ropearm.simulate(
         small_model, ropearm.example1_state(small_model), t_end=3e-3, dt=1e-3, decimation=1
     )
@@ -169,6 +176,9 @@ def test_every_declared_output_reaches_the_csv_header_and_the_fmu(small_model):
     vars_ = variables(small_model, 3, 1e-4, 0, False)
     shown = set()
     for decl in OUTPUTS:
+        if not decl.present(top):
+            assert not [c for c in result.column_names() if c.startswith(f"y.{decl.name}")]
+            continue
         size = decl.size_of(top)
         cols = [c for c in header if c == f"y.{decl.name}" or c.startswith(f"y.{decl.name}[")]
         assert len(cols) == size, decl.name

@@ -37,6 +37,27 @@ _VIRIDIS = np.array(
 SLACK_RGB = (170, 170, 170)  # a slack division (zero tension)
 
 
+@dataclass(frozen=True)
+class ContactFrames:
+    """Per-frame contact outputs of a run (world frame): contact points (F, P, 3) m, forces
+    on the arm (F, P, 3) N, the least clearance (F,) m; P capsule-obstacle pairs."""
+
+    points: np.ndarray
+    forces: np.ndarray
+    min_clearance: np.ndarray
+
+    @classmethod
+    def of(cls, result, idx: np.ndarray) -> ContactFrames | None:
+        """The contact frames of ``result`` at the samples ``idx`` (None: no obstacles)."""
+        if not result.has_contact:
+            return None
+        return cls(
+            points=result.output("contact_point")[idx].astype(np.float32),
+            forces=result.output("contact_force")[idx].astype(np.float32),
+            min_clearance=result.output("min_clearance")[idx],
+        )
+
+
 def colormap(values: np.ndarray, lo: float, hi: float) -> np.ndarray:
     """RGB uint8 (..., 3) of ``values`` on viridis over [lo, hi]; zero (slack) is grey."""
     v = np.asarray(values, dtype=float)
@@ -99,6 +120,8 @@ class LoadedRun:
     stride: int = 1  # every stride-th sample of the result is a frame
     #: (F,) the result's sample index of every frame (a stride, less non-finite samples)
     samples: np.ndarray | None = None
+    #: the contact outputs of every frame (None: the model has no obstacles)
+    contact: ContactFrames | None = None
     _modes: Future | None = field(default=None, repr=False)
     _modes_lock: threading.Lock = field(default_factory=threading.Lock, repr=False)
 
@@ -192,6 +215,7 @@ class LoadedRun:
             summary=_summary(result),
             stride=stride,
             samples=np.asarray(idx, dtype=int),
+            contact=ContactFrames.of(result, idx),
             **_control(result, idx, geom),
         )
 

@@ -29,6 +29,7 @@ from typing import Any, Protocol
 from .camera import follow_pose, pose_around
 from .export_tab import ExportTab
 from .modes_tab import ModesTab
+from .obstacles import ObstacleScene
 from .plan_run import PlanRun
 from .plan_scene import LAYOUTS, NaiveArm
 from .plan_tab import PlanTab
@@ -95,6 +96,7 @@ class Session:
         self.job_status: str | None = None
         self.job_version: tuple | None = None
         self.scene: ArmScene | None = None
+        self.obstacles: ObstacleScene | None = None
         self.plan: PlanRun | None = None  # the plan shown (``run`` is its plan replay)
         self.naive_scene: NaiveArm | None = None
         self.naive_layout = LAYOUTS[0]
@@ -155,6 +157,9 @@ class Session:
     def _remove_scene(self) -> None:
         if self.scene is not None:
             self.scene.remove()
+        if self.obstacles is not None:
+            self.obstacles.remove()
+        self.obstacles = None
         if self.naive_scene is not None:
             self.naive_scene.remove()
         for h in self.reference:
@@ -181,9 +186,13 @@ class Session:
         )
         if same_model and self.scene is not None:
             self.scene.run = run  # same handles, new frames
+            if self.obstacles is not None:
+                self.obstacles.set_run(run)
         else:
             self._remove_scene()
             self.scene = ArmScene(self.client.scene, run)
+            if run.description.obstacles:
+                self.obstacles = ObstacleScene(self.client.scene, run, "/environment")
             self.reference = add_reference(self.client.scene, run)
         self._set_plan(plan)
         self.plots_tab.run_loaded(run)
@@ -267,6 +276,8 @@ class Session:
         force = force_plots or not clock.playing
         with self.frame_update():
             scene.show_frame(frame)
+            if self.obstacles is not None:
+                self.obstacles.show_frame(frame)
             if self.naive_scene is not None and self.plan is not None:
                 self.naive_scene.show_frame(int(self.plan.naive_frame[frame]))
             self.playback_tab.frame_shown(frame)

@@ -134,6 +134,14 @@ def parameter_layout(top: Topology) -> Layout:
     frame at zero angles; ``stabilization.alpha``/``beta`` are the Baumgarte gains (1/s,
     1/s^2) of the expansion formulation. The elasticity laws are not parameters: they belong
     to the topology (:attr:`Topology.laws`).
+
+    With obstacles (:attr:`Topology.obstacles`; none: these blocks are absent and the layout
+    is an arm's alone): ``arm.radius`` (m) of every contact capsule (links, then the tip),
+    ``arm.tip_length`` (m), and per obstacle its local origin ``obstacles.position`` (m)
+    and rotation ``obstacles.rotation`` (row major) in its frame, ``obstacles.size`` (m,
+    :attr:`~ropearm.model.environment.Obstacle.size_vector`) and its contact law:
+    ``obstacles.stiffness`` (N/m^n), ``obstacles.exponent``, ``obstacles.damping`` (s/m),
+    ``obstacles.friction``, ``obstacles.velocity_eps`` (m/s).
     """
     n, g, nr = top.n_links, top.n_groups, top.n_ropes
     npts = sum(len(b) for b in top.rope_bodies)
@@ -167,7 +175,33 @@ def parameter_layout(top: Topology) -> Layout:
             ("angle_eps", (1,)),
             ("stabilization.alpha", (1,)),
             ("stabilization.beta", (1,)),
+            *contact_parameter_blocks(top),
         )
+    )
+
+
+#: the contact law's parameter blocks, in the order of :data:`ropearm.dynamics.contact.LAW`
+CONTACT_LAW_BLOCKS = (
+    "obstacles.stiffness",
+    "obstacles.exponent",
+    "obstacles.damping",
+    "obstacles.friction",
+    "obstacles.velocity_eps",
+)
+
+
+def contact_parameter_blocks(top: Topology) -> tuple[tuple[str, tuple[int, ...]], ...]:
+    """The parameter blocks of the environment (none without obstacles)."""
+    no = top.n_obstacles
+    if not no:
+        return ()
+    return (
+        ("arm.radius", (top.n_capsules,)),
+        ("arm.tip_length", (1,)),
+        ("obstacles.position", (no, 3)),
+        ("obstacles.rotation", (no, 9)),
+        ("obstacles.size", (no, 3)),
+        *((name, (no,)) for name in CONTACT_LAW_BLOCKS),
     )
 
 
@@ -229,4 +263,33 @@ def pack_parameters(
         "stabilization.alpha": 2.0 * baumgarte_rate,
         "stabilization.beta": baumgarte_rate**2,
     }
+    if top.obstacles:
+        if top.obstacles != tuple((o.shape, o.frame) for o in model.obstacles):
+            raise ValueError(
+                "topology: its obstacles differ from the description's; make the topology "
+                "from this description (Topology.of)"
+            )
+        values.update(contact_parameters(model))
     return parameter_layout(top).pack(values)
+
+
+def contact_parameters(model) -> dict[str, object]:
+    """The values of :func:`contact_parameter_blocks` of a description with obstacles."""
+    from .rotations import quat_to_matrix
+
+    obstacles = model.obstacles
+    law = [o.contact for o in obstacles]
+    return {
+        "arm.radius": model.contact_radii_m(),
+        "arm.tip_length": model.environment.arm.tip_length_m,
+        "obstacles.position": [o.position_m for o in obstacles],
+        "obstacles.rotation": [
+            quat_to_matrix(np.array(o.quaternion_wxyz)).reshape(-1) for o in obstacles
+        ],
+        "obstacles.size": [o.size_vector for o in obstacles],
+        "obstacles.stiffness": [c.stiffness_n_per_m_n for c in law],
+        "obstacles.exponent": [c.exponent for c in law],
+        "obstacles.damping": [c.damping_s_per_m for c in law],
+        "obstacles.friction": [c.friction for c in law],
+        "obstacles.velocity_eps": [c.velocity_eps_m_s for c in law],
+    }

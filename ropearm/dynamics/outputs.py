@@ -36,6 +36,8 @@ DIMENSIONS: dict[str, Callable[[Topology], int]] = {
     "divisions": lambda top: top.n_divisions,  # every division of every rope, rope by rope
     "ropes": lambda top: top.n_ropes,
     "groups": lambda top: top.n_groups,
+    "capsules": lambda top: top.n_capsules,  # the arm's contact capsules: links, then the tip
+    "pairs": lambda top: top.n_pairs,  # capsule-obstacle pairs, capsule-major
 }
 
 
@@ -65,7 +67,8 @@ class OutputDecl:
     """One output block: ``name``, ``shape`` (numbers and :data:`DIMENSIONS` names),
     ``unit`` (one for every entry, or one per entry of a 1-D block), ``frame`` (the frame
     its vectors are in, None for scalars without one), ``description`` and its FMU views
-    (none: not an FMU variable)."""
+    (none: not an FMU variable); ``contact``: present only with obstacles (so that an arm
+    alone has exactly the outputs it had before obstacles existed)."""
 
     name: str
     shape: tuple[int | str, ...]
@@ -73,6 +76,11 @@ class OutputDecl:
     frame: str | None
     description: str
     fmu: tuple[FmuOutput, ...] = ()
+    contact: bool = False
+
+    def present(self, top: Topology) -> bool:
+        """Whether ``top`` has this output."""
+        return not self.contact or top.n_obstacles > 0
 
     def shape_of(self, top: Topology) -> tuple[int, ...]:
         """The block's shape for ``top``."""
@@ -132,6 +140,47 @@ OUTPUTS: tuple[OutputDecl, ...] = (
                (FmuOutput("angular_momentum[{i}]",
                           "angular momentum (world frame, about the system's centre of mass)"),)),
     OutputDecl("com", (3,), "m", "world", "the system's centre of mass"),
+    OutputDecl("clearance", ("pairs",), "m", None,
+               "signed distance of every capsule-obstacle pair (capsule-major; negative: "
+               "penetration)", contact=True),
+    OutputDecl("body_clearance", ("capsules",), "m", None,
+               "least signed distance of every arm capsule (links, then the tip) to any "
+               "obstacle", contact=True),
+    OutputDecl("min_clearance", (1,), "m", None,
+               "least signed distance between the arm and any obstacle",
+               (FmuOutput("min_clearance",
+                          "least signed distance between the arm and any obstacle"),),
+               contact=True),
+    OutputDecl("closest_pair", (2,), "1", None,
+               "the pair at the least distance: capsule index (links from 0, then the tip) "
+               "and obstacle index",
+               (FmuOutput("closest_pair[{i}]",
+                          "the pair at the least distance (capsule, obstacle)"),),
+               contact=True),
+    OutputDecl("contact_normal_force", ("pairs",), "N", None,
+               "normal contact force of every pair (>= 0)", contact=True),
+    OutputDecl("contact_force", ("pairs", 3), "N", "world",
+               "contact force on the arm of every pair (normal and friction)", contact=True),
+    OutputDecl("contact_point", ("pairs", 3), "m", "world",
+               "contact point of every pair (half way between the witness points)",
+               contact=True),
+    OutputDecl("max_contact_force", (1,), "N", None,
+               "largest normal contact force of any pair",
+               (FmuOutput("max_contact_force", "largest normal contact force of any pair"),),
+               contact=True),
+    OutputDecl("contact_energy", (1,), "J", None,
+               "contact potential k delta^(n+1) / (n+1), summed over the pairs",
+               (FmuOutput("contact_energy", "contact potential, summed over the pairs"),),
+               contact=True),
+    OutputDecl("world_contact_force", (3,), "N", "world",
+               "total force of the world-fixed obstacles on the arm (the rate of the "
+               "contact impulse)",
+               (FmuOutput("world_contact_force[{i}]",
+                          "total force of the world-fixed obstacles on the arm (world)"),),
+               contact=True),
+    OutputDecl("world_contact_moment", (3,), "N.m", "world",
+               "total moment of the world-fixed obstacles on the arm about the world origin",
+               contact=True),
 )  # fmt: skip
 
 #: the order of the FMU's output variables (after the state outputs): the value references
@@ -152,22 +201,23 @@ OUTPUT_BY_NAME: dict[str, OutputDecl] = {d.name: d for d in OUTPUTS}
 
 
 def output_blocks(top: Topology) -> tuple[tuple[str, tuple[int, ...]], ...]:
-    """``(name, shape)`` of every declared output for ``top``, in vector order."""
-    return tuple((d.name, d.shape_of(top)) for d in OUTPUTS)
+    """``(name, shape)`` of every output ``top`` has, in vector order."""
+    return tuple((d.name, d.shape_of(top)) for d in OUTPUTS if d.present(top))
 
 
-def fmu_outputs() -> list[tuple[OutputDecl, FmuOutput]]:
+def fmu_outputs(top: Topology | None = None) -> list[tuple[OutputDecl, FmuOutput]]:
     """Every FMU view with its declaration, in the FMU's variable order (:data:`FMU_ORDER`,
-    then the others in table order)."""
+    then the others in table order); with ``top``, only the outputs it has."""
     rest = [d.name for d in OUTPUTS if d.fmu and d.name not in FMU_ORDER]
     decls = [OUTPUT_BY_NAME[n] for n in (*FMU_ORDER, *rest)]
+    decls = [d for d in decls if top is None or d.present(top)]
     return [(d, view) for d in decls for view in d.fmu]
 
 
-def check_expressions(names, where: str) -> None:
+def check_expressions(names, where: str, top: Topology) -> None:
     """ValueError unless ``names`` (the blocks an expression graph computes) are exactly the
-    declared outputs."""
-    declared = [d.name for d in OUTPUTS]
+    declared outputs ``top`` has."""
+    declared = [d.name for d in OUTPUTS if d.present(top)]
     missing = [n for n in declared if n not in names]
     extra = [n for n in names if n not in declared]
     if missing or extra:

@@ -33,10 +33,11 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
+from . import contact
 from . import diagnostics as diag
 from . import spatial as sp
 from .algorithms import aba, crba, crba_mapped, inverse_dynamics, rnea_bias
-from .chain import Chain, ChainState
+from .chain import Chain, ChainState, link_node
 from .derived import DerivedParameters
 from .exports import ARG_NAMES, exported_functions, saddle_point_accelerations
 from .interface import SymbolicDynamics
@@ -155,6 +156,15 @@ class SymbolicModel(SymbolicDynamics):
             kf += max(m, 0)
         par["ropes.points"] = pts
         par["ropes.friction"] = fr
+        par["obstacles"] = [
+            {
+                "position": par["obstacles.position"][3 * o : 3 * o + 3],
+                "rotation": ca.reshape(par["obstacles.rotation"][9 * o : 9 * o + 9], 3, 3).T,
+                "size": par["obstacles.size"][3 * o : 3 * o + 3],
+                **{law: par[f"obstacles.{law}"][o] for law in contact.LAW},
+            }
+            for o in range(top.n_obstacles)
+        ]
         return par
 
     # ------------------------------------------------------------------ build
@@ -170,6 +180,7 @@ class SymbolicModel(SymbolicDynamics):
         wrenches = external_wrenches(self.chain, self.chain_state, U)
         self.ropes = self._rope_wrenches(par, U)
         wrenches.add(self.ropes.wrench_n, self.ropes.wrench_f)
+        self.contacts = self._contacts(par, wrenches)
         tau, spring_energy = self._connecting_torques(par)
         self.applied = (wrenches, tau)
         self._formulation(par, wrenches, tau)
@@ -237,6 +248,49 @@ class SymbolicModel(SymbolicDynamics):
             mode,
             rates=self.rates,
         )
+
+    def _capsules(self, par: dict) -> list[tuple[int, SX, SX, SX]]:
+        """Every arm contact capsule: (node, axis start, axis end in node coordinates, radius)
+        of every link, then the tip's (on the last link)."""
+        chain, n = self.chain, self.top.n_links
+        out = [
+            (link_node(k + 1), SX.zeros(3, 1), ca.vertcat(0, 0, par["links.length"][k]),
+             par["arm.radius"][k])
+            for k in range(n)
+        ]  # fmt: skip
+        tip_start = chain.tip_origin - ca.vertcat(0, 0, par["arm.tip_length"])
+        return [*out, (chain.last, tip_start, chain.tip_origin, par["arm.radius"][n])]
+
+    def _contacts(self, par: dict, wrenches: BodyWrenches) -> list[contact.PairContact]:
+        """Every capsule-obstacle pair (capsule-major) by :func:`~.contact.pair_contact` (the
+        last link's and the tip's merged by :func:`~.contact.deeper_of`); its force added to
+        the capsule's node wrench and, for a platform-fixed obstacle, its reaction to the
+        platform's."""
+        top = self.top
+        if not top.obstacles:
+            return []
+        cs, no = self.chain_state, top.n_obstacles
+        motion = [contact.BodyMotion(cs.rw[i], cs.pw[i], cs.w[i], cs.v[i]) for i in
+                  range(self.chain.n_nodes)]  # fmt: skip
+        capsules = self._capsules(par)
+        pcs = [
+            contact.pair_contact(shape, frame, motion[node], a, b, r, obstacle, motion[0])
+            for node, a, b, r in capsules
+            for (shape, frame), obstacle in zip(top.obstacles, par["obstacles"], strict=True)
+        ]
+        link, tip = (top.n_capsules - 2) * no, (top.n_capsules - 1) * no
+        for o in range(no):
+            pcs[link + o], pcs[tip + o] = contact.deeper_of(pcs[link + o], pcs[tip + o])
+        for k, pc in enumerate(pcs):
+            node, frame = capsules[k // no][0], top.obstacles[k % no][1]
+            n, f = motion[node].wrench_at(pc.force, pc.point)
+            wrenches.n[node] += n
+            wrenches.f[node] += f
+            if frame == "platform":
+                n0, f0 = motion[0].wrench_at(-pc.force, pc.point)
+                wrenches.n[0] += n0
+                wrenches.f[0] += f0
+        return pcs
 
     def _connecting_torques(self, par: dict) -> tuple[list, SX]:
         """Joint torques (N*m) and elastic energy (J) of the connecting ropes: torsion springs
@@ -321,7 +375,8 @@ class SymbolicModel(SymbolicDynamics):
         chain, cs = self.chain, self.chain_state
         momenta = diag.body_momenta(chain, cs)
         self.kinetic_energy = diag.kinetic_energy(cs, momenta)
-        self.potential_energy = spring_energy + self.ropes.energy
+        self.contact_energy = sum((pc.energy for pc in self.contacts), SX(0.0))
+        self.potential_energy = spring_energy + self.ropes.energy + self.contact_energy
         self.linear_momentum, angular_origin = diag.momentum(cs, momenta)
         self.com = diag.centre_of_mass(chain, cs)
         self.angular_momentum = diag.angular_momentum_about(
@@ -349,7 +404,9 @@ class SymbolicModel(SymbolicDynamics):
             "angular_momentum": [self.angular_momentum],
             "com": [self.com],
         }
-        check_expressions(blocks, "SymbolicModel")
+        if top.obstacles:
+            blocks.update(self._contact_outputs())
+        check_expressions(blocks, "SymbolicModel", top)
         parts = []
         for name, shape in self.y_layout.blocks:
             block = ca.vertcat(*blocks[name]) if blocks[name] else SX(0, 1)
@@ -357,6 +414,30 @@ class SymbolicModel(SymbolicDynamics):
                 raise AssertionError(f"output {name}: {block.numel()} values for shape {shape}")
             parts.append(block)
         return ca.vertcat(*parts)
+
+    def _contact_outputs(self) -> dict[str, list]:
+        """The contact output blocks (:data:`~ropearm.dynamics.outputs.OUTPUTS`)."""
+        top, pcs = self.top, self.contacts
+        no = top.n_obstacles
+        distances = ca.vertcat(*[pc.distance for pc in pcs])
+        dmin, pair = contact.closest(distances, no)
+        world = [pc for k, pc in enumerate(pcs) if top.obstacles[k % no][1] == "world"]
+        normal = ca.vertcat(*[pc.normal_force for pc in pcs])
+        return {
+            "clearance": [distances],
+            "body_clearance": [ca.mmin(distances[c * no : (c + 1) * no])
+                               for c in range(top.n_capsules)],
+            "min_clearance": [dmin],
+            "closest_pair": [pair],
+            "contact_normal_force": [normal],
+            "contact_force": [pc.force for pc in pcs],
+            "contact_point": [pc.point for pc in pcs],
+            "max_contact_force": [ca.mmax(normal)],
+            "contact_energy": [self.contact_energy],
+            "world_contact_force": [sum((pc.force for pc in world), SX.zeros(3, 1))],
+            "world_contact_moment": [sum((ca.cross(pc.point, pc.force) for pc in world),
+                                         SX.zeros(3, 1))],
+        }  # fmt: skip
 
     # ------------------------------------------------------------------ functions
     def _expansion_ode(self) -> ca.Function:

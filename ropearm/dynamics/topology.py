@@ -6,7 +6,8 @@ is a run-time parameter. The topology is: the group sizes, for every driving rop
 each contact point and its elasticity law (:class:`ElasticityLaw`: the generated code holds
 the chosen law only), whether capstan friction is compiled in, and the model variant with its
 formulation (``elastic``/``aba``, ``rigid-connecting`` or ``rigid`` with ``reduced`` or
-``expansion``).
+``expansion``), and the obstacles' shapes and frames (their poses, sizes and contact
+parameters are parameters too).
 
 Beside it, the plain matrices and checks that need only the topology:
 :func:`constraint_matrix` and :func:`group_matrix` (the connecting ropes' constraint and the
@@ -24,7 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..enums import CODEGEN_MODES, ELASTIC_FORMULATION, VARIANTS
+from ..enums import CODEGEN_MODES, ELASTIC_FORMULATION, OBSTACLE_FRAMES, OBSTACLE_SHAPES, VARIANTS
 from ..enums import VARIANT_FORMULATIONS as FORMULATIONS
 from ..model.description import ELASTICITY_LAWS, ElasticityLaw, ModelDescription
 
@@ -39,7 +40,9 @@ class Topology:
     """Group sizes, rope routing (bodies only) and laws, variant; hashable, JSON-able.
 
     ``laws``: the elasticity law of every driving rope (names or :class:`ElasticityLaw`,
-    stored as the enum); None means the paper's law for every rope.
+    stored as the enum); None means the paper's law for every rope. ``obstacles``: the
+    ``(shape, frame)`` of every obstacle, in the description's order (none: the code of an
+    arm alone, exactly as without an environment).
     """
 
     group_sizes: tuple[int, ...]
@@ -50,9 +53,17 @@ class Topology:
     jacobian: bool = False
     laws: tuple[ElasticityLaw, ...] | None = None
     codegen: str = "unrolled"
+    obstacles: tuple[tuple[str, str], ...] = ()
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "laws", self._checked_laws())
+        object.__setattr__(self, "obstacles", tuple(tuple(o) for o in self.obstacles))
+        for i, (shape, frame) in enumerate(self.obstacles):
+            if shape not in OBSTACLE_SHAPES or frame not in OBSTACLE_FRAMES:
+                raise ValueError(
+                    f"obstacles[{i}]: shape must be one of {list(OBSTACLE_SHAPES)} and frame "
+                    f"one of {list(OBSTACLE_FRAMES)}, got {(shape, frame)!r}"
+                )
         if self.codegen not in CODEGEN_MODES:
             raise ValueError(f"codegen: must be one of {list(CODEGEN_MODES)}, got {self.codegen!r}")
         if self.variant not in VARIANTS:
@@ -118,6 +129,7 @@ class Topology:
             formulation=formulation or FORMULATIONS[variant][0],
             jacobian=bool(jacobian),
             laws=tuple(ElasticityLaw(r.law) for r in model.driving_ropes),
+            obstacles=tuple((o.shape, o.frame) for o in model.obstacles),
         )
         return top.with_codegen(codegen or automatic_codegen(top))
 
@@ -133,7 +145,12 @@ class Topology:
     def elastic(self) -> Topology:
         """The elastic counterpart (same structure and laws)."""
         return Topology(
-            self.group_sizes, self.rope_bodies, self.capstan, laws=self.laws, codegen=self.codegen
+            self.group_sizes,
+            self.rope_bodies,
+            self.capstan,
+            laws=self.laws,
+            codegen=self.codegen,
+            obstacles=self.obstacles,
         )
 
     @property
@@ -172,6 +189,20 @@ class Topology:
         return self.nq + self.nv
 
     @property
+    def n_obstacles(self) -> int:
+        return len(self.obstacles)
+
+    @property
+    def n_capsules(self) -> int:
+        """The arm's contact capsules: one per link and the tip's (none without obstacles)."""
+        return self.n_links + 1 if self.obstacles else 0
+
+    @property
+    def n_pairs(self) -> int:
+        """Capsule-obstacle pairs: capsule-major (pair ``c * n_obstacles + o``)."""
+        return self.n_capsules * self.n_obstacles
+
+    @property
     def n_divisions(self) -> int:
         return sum(len(b) - 1 for b in self.rope_bodies)
 
@@ -203,6 +234,8 @@ class Topology:
             "jacobian": self.jacobian,
             "laws": [law.value for law in self.laws],
             "codegen": self.codegen,
+            # only with obstacles, so that an arm alone keeps its digest (and its cached code)
+            **({"obstacles": [list(o) for o in self.obstacles]} if self.obstacles else {}),
         }
 
     def digest(self) -> str:

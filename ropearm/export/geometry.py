@@ -91,6 +91,32 @@ def tip_origin(model: ModelDescription) -> tuple[float, float, float]:
     return tuple(float(v) for v in off)
 
 
+@dataclass(frozen=True)
+class ContactCapsule:
+    """An arm contact capsule in its body's frame: link ``link`` (1..N; the tip's is on the
+    last link), axis from ``start_m`` to ``end_m``, radius ``radius_m``."""
+
+    name: str
+    link: int
+    start_m: tuple[float, float, float]
+    end_m: tuple[float, float, float]
+    radius_m: float
+
+
+def contact_capsules(model: ModelDescription) -> list[ContactCapsule]:
+    """The arm's contact capsules (docs/contact.md): every link's, then the tip's."""
+    radii = model.contact_radii_m()
+    out = [
+        ContactCapsule(f"link{k}_contact", k, (0.0, 0.0, 0.0), (0.0, 0.0, link.length_m),
+                       radii[k - 1])
+        for k, link in enumerate(model.links, start=1)
+    ]  # fmt: skip
+    end = tip_origin(model)
+    start = (end[0], end[1], end[2] - model.environment.arm.tip_length_m)
+    out.append(ContactCapsule("tip_contact", model.n_links, start, end, radii[-1]))
+    return out
+
+
 def straight_path_length(model: ModelDescription, rope_index: int) -> float:
     """Path length (m) of a driving rope at the straight configuration (zero joint angles)."""
     poses = straight_body_poses(model)

@@ -15,7 +15,13 @@ What is exported, in ropearm's frames and units (SI; see ``docs/export.md``):
 * driving ropes: one ``<spatial>`` tendon through a ``<site>`` at every hole (motor exit
   hole ... anchor) with ``springlength="0 l0"`` (a MuJoCo cable: pull only) and
   ``stiffness`` E A / l0, l0 from the pretension with Hooke's law;
-* RK4, no gravity, visual geoms that do not collide (``contype``/``conaffinity`` 0).
+* RK4, no gravity, visual geoms that do not collide (``contype``/``conaffinity`` 0);
+* with obstacles (``environment``): the arm's contact capsules (``link{k}_contact``,
+  ``tip_contact``; contype 1, conaffinity 0) and every obstacle as a geom of its shape
+  (a half-space as a ``plane``; contype 0, conaffinity 1, so that the arm collides with the
+  obstacles only, as in ropearm), in the world body or the platform's by its frame. MuJoCo's
+  own contact model (soft constraints) is not ropearm's Hunt-Crossley law: the scene gives
+  the same geometry and distances, not the same contact forces.
 """
 
 from __future__ import annotations
@@ -112,6 +118,51 @@ def _link(parent: ET.Element, model: ModelDescription, k: int, place) -> ET.Elem
     return body
 
 
+#: MuJoCo's geom type of every obstacle shape
+MJCF_SHAPE = {"halfspace": "plane", "sphere": "sphere", "capsule": "capsule", "box": "box"}
+OBSTACLE_RGBA = "0.8 0.3 0.3 0.5"
+
+
+def _obstacle_size(obstacle) -> list[float]:
+    """MuJoCo's ``size`` of an obstacle (a plane's: its drawn half extents and grid)."""
+    if obstacle.shape == "halfspace":
+        return [1.0, 1.0, 0.05]
+    if obstacle.shape == "sphere":
+        return [obstacle.radius_m]
+    if obstacle.shape == "capsule":
+        return [obstacle.radius_m, 0.5 * obstacle.length_m]
+    return list(obstacle.half_extents_m)
+
+
+def _obstacles(world: ET.Element, platform: ET.Element, model: ModelDescription) -> None:
+    """Every obstacle as a colliding geom, in the world or the platform body."""
+    for obstacle in model.obstacles:
+        ET.SubElement(
+            world if obstacle.frame == "world" else platform,
+            "geom",
+            name=obstacle.name,
+            type=MJCF_SHAPE[obstacle.shape],
+            size=geo.fmt(_obstacle_size(obstacle)),
+            pos=geo.fmt(obstacle.position_m),
+            quat=geo.fmt(obstacle.quaternion_wxyz),
+            contype="0",
+            conaffinity="1",
+            rgba=OBSTACLE_RGBA,
+        )
+
+
+def _contact_capsule(body: ET.Element, capsule: geo.ContactCapsule) -> None:
+    """An arm contact capsule (a sphere when its axis has no length)."""
+    common = {"name": capsule.name, "contype": "1", "conaffinity": "0", "group": "3",
+              "rgba": "0.2 0.6 0.9 0.3"}  # fmt: skip
+    if capsule.start_m == capsule.end_m:
+        ET.SubElement(body, "geom", type="sphere", size=geo.fmt([capsule.radius_m]),
+                      pos=geo.fmt(capsule.start_m), **common)  # fmt: skip
+        return
+    ET.SubElement(body, "geom", type="capsule", size=geo.fmt([capsule.radius_m]),
+                  fromto=geo.fmt([*capsule.start_m, *capsule.end_m]), **common)  # fmt: skip
+
+
 def _tip(last: ET.Element, model: ModelDescription) -> None:
     origin = geo.tip_origin(model)
     tip = model.tip
@@ -180,12 +231,17 @@ def to_mjcf(model: ModelDescription, *, timestep_s: float = DEFAULT_TIMESTEP_S) 
     _header(root, timestep_s)
     world = ET.SubElement(root, "worldbody")
     ropes = geo.hooke_ropes(model)
-    body = _platform(world, model)
+    body = platform = _platform(world, model)
     _sites(body, 0, ropes)
+    capsules = geo.contact_capsules(model) if model.obstacles else []
     for k, place in enumerate(geo.placements(model), start=1):
         body = _link(body, model, k, place)
         _sites(body, k, ropes)
+        for capsule in capsules:
+            if capsule.link == k:
+                _contact_capsule(body, capsule)
     _tip(body, model)
+    _obstacles(world, platform, model)
     _tendons(root, model, ropes)
     ET.indent(root, space="  ")
     return ET.tostring(root, encoding="unicode") + "\n"

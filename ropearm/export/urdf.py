@@ -51,6 +51,21 @@ def _visual(link: ET.Element, xyz, shape: str, material: str, **size: str) -> No
     ET.SubElement(vis, "material", name=material)
 
 
+def _collision_capsule(link: ET.Element, capsule) -> None:
+    """An arm contact capsule as URDF collision elements: a cylinder along the axis (link z)
+    and a sphere at each end (URDF has no capsule; the union is exactly the capsule)."""
+    (x, y, z0), z1, r = capsule.start_m, capsule.end_m[2], capsule.radius_m
+    parts = [((x, y, z0), "sphere", {"radius": geo.fmt(r)})]
+    if z1 > z0:
+        parts.append(((x, y, 0.5 * (z0 + z1)), "cylinder",
+                      {"radius": geo.fmt(r), "length": geo.fmt(z1 - z0)}))  # fmt: skip
+        parts.append(((x, y, z1), "sphere", {"radius": geo.fmt(r)}))
+    for i, (xyz, shape, size) in enumerate(parts):
+        col = ET.SubElement(link, "collision", name=f"{capsule.name}_{i}")
+        ET.SubElement(col, "origin", xyz=geo.fmt(xyz), rpy="0 0 0")
+        ET.SubElement(ET.SubElement(col, "geometry"), shape, **size)
+
+
 def _joint(
     robot: ET.Element, name: str, kind: str, parent: str, child: str, xyz, rpy, axis=None
 ) -> None:
@@ -111,6 +126,10 @@ def _universal_joint(robot: ET.Element, model: ModelDescription, k: int, place) 
         radius=geo.fmt(radius),
         length=geo.fmt(link.length_m),
     )
+    if model.obstacles:
+        for capsule in geo.contact_capsules(model):
+            if capsule.link == k:
+                _collision_capsule(el, capsule)
     _joint(robot, beta, "revolute", f"cross{k}", f"link{k}", (0, 0, 0), (0, 0, 0), "0 1 0")
 
 
@@ -123,7 +142,9 @@ def _tip(robot: ET.Element, model: ModelDescription) -> None:
 
 
 def to_urdf(model: ModelDescription) -> str:
-    """The URDF text of ``model`` (kinematics, inertias, display; no ropes)."""
+    """The URDF text of ``model`` (kinematics, inertias, display; no ropes); with obstacles,
+    the arm's contact capsules as collision elements (the obstacles are not part of a
+    robot description: the MJCF export has them)."""
     robot = ET.Element("robot", name=model.name)
     robot.append(
         ET.Comment(

@@ -174,7 +174,7 @@ def variables(
     out += _inputs(model)
     out += _state_outputs(model)
     yo = model.y_layout.offsets()
-    for decl, view in fmu_outputs():
+    for decl, view in fmu_outputs(model.topology):
         out += _output_variables(model, yo, decl, view)
     for vr, v in enumerate(out):
         v.vr = vr

@@ -11,18 +11,23 @@ from .description import (
     RopePoint,
     Tip,
 )
+from .environment import ArmGeometry, ContactParameters, Environment, Obstacle
 from .errors import ModelError
 from .presets import PRESETS, preset, rope_arm
 
 __all__ = [
     "PRESETS",
+    "ArmGeometry",
     "ConnectingRope",
+    "ContactParameters",
     "DrivingRope",
+    "Environment",
     "Group",
     "Link",
     "ModelDescription",
     "ModelError",
     "Mount",
+    "Obstacle",
     "Platform",
     "RopePoint",
     "Tip",

@@ -28,6 +28,7 @@ import numpy as np
 from ..enums import ELASTICITY_LAWS as ELASTICITY_LAWS
 from ..enums import ElasticityLaw as ElasticityLaw
 from . import checks as ck
+from .environment import Environment
 from .errors import ModelError
 
 FORMAT = "ropearm.model/1"
@@ -342,6 +343,7 @@ class ModelDescription:
     driving_ropes: tuple[DrivingRope, ...]
     angle_eps_rad: float = 1e-12
     description: str = field(default="", compare=False)
+    environment: Environment = field(default_factory=Environment)
 
     # --- derived sizes -------------------------------------------------------------------
     @property
@@ -370,6 +372,20 @@ class ModelDescription:
         """Group index of each link (0-based link index)."""
         return tuple(g for g, grp in enumerate(self.groups) for _ in grp.links)
 
+    @property
+    def obstacles(self):
+        """The environment's obstacles (:class:`~ropearm.model.environment.Obstacle`)."""
+        return self.environment.obstacles
+
+    def contact_radii_m(self) -> tuple[float, ...]:
+        """The radius (m) of every arm contact capsule: each link's, then the tip's
+        (defaults: the group's joint radius; the tip, the last link's)."""
+        arm = self.environment.arm
+        links = arm.link_radius_m or tuple(
+            g.connecting_rope.joint_radius_m for g in self.groups for _ in g.links
+        )
+        return (*links, links[-1] if arm.tip_radius_m is None else arm.tip_radius_m)
+
     # --- JSON -----------------------------------------------------------------------------
     @classmethod
     def from_dict(cls, d: Any) -> ModelDescription:
@@ -377,7 +393,7 @@ class ModelDescription:
             "",
             d,
             ["name", "platform", "mount", "groups", "tip", "driving_ropes"],
-            ["format", "angle_eps_rad", "description"],
+            ["format", "angle_eps_rad", "description", "environment"],
         )
         if d.get("format", FORMAT) != FORMAT:
             raise ModelError("format", f"must be {FORMAT!r}, got {d.get('format')!r}")
@@ -404,6 +420,9 @@ class ModelDescription:
                 "angle_eps_rad", d.get("angle_eps_rad", 1e-12), lo=0.0, lo_open=True, hi=1e-3
             ),
             description=str(d.get("description", "")),
+            environment=Environment.parse(
+                d.get("environment", {}), "environment", sum(len(g.links) for g in groups)
+            ),
         )
         token = _PARTS_PARSED.set(True)
         try:
@@ -412,7 +431,7 @@ class ModelDescription:
             _PARTS_PARSED.reset(token)
 
     def to_dict(self) -> dict[str, Any]:
-        return {
+        out = {
             "format": FORMAT,
             "name": self.name,
             "description": self.description,
@@ -423,6 +442,9 @@ class ModelDescription:
             "driving_ropes": [r.to_dict() for r in self.driving_ropes],
             "angle_eps_rad": self.angle_eps_rad,
         }
+        if not self.environment.is_empty:  # a model without one keeps its JSON (and hash)
+            out["environment"] = self.environment.to_dict()
+        return out
 
     def to_json(self, indent: int | None = 2) -> str:
         return json.dumps(self.to_dict(), indent=indent)
@@ -472,6 +494,9 @@ class ModelDescription:
         for i, r in enumerate(self.driving_ropes):
             DrivingRope.parse(r.to_dict(), f"driving_ropes[{i}]", self.n_bodies)
         ck.number("angle_eps_rad", self.angle_eps_rad, lo=0.0, lo_open=True, hi=1e-3)
+        if not isinstance(self.environment, Environment):
+            raise ModelError("environment", "must be an Environment")
+        Environment.parse(self.environment.to_dict(), "environment", self.n_links)
         _check_rope_geometry(self)
 
 

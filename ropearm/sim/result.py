@@ -100,19 +100,62 @@ class SimulationResult:
         return self.states[:, lay.slice(name)]
 
     @property
+    def has_contact(self) -> bool:
+        """Whether the model has obstacles (and so the contact outputs)."""
+        return "clearance" in self._lay()[1].offsets()
+
+    @property
     def total_energy(self) -> np.ndarray:
-        return (
+        """Kinetic plus elastic energy (J): the ropes' and, with obstacles, the contact's."""
+        energy = (
             self.output("kinetic_energy")
             + self.output("spring_energy")
             + self.output("rope_energy")
         )
+        return energy + self.output("contact_energy") if self.has_contact else energy
+
+    def _cumulative(self, rate: np.ndarray) -> np.ndarray:
+        """The trapezoidal integral of ``rate`` (n x 3) over the samples from t = 0."""
+        steps = np.diff(self.times)[:, None] * 0.5 * (rate[1:] + rate[:-1])
+        return np.vstack([np.zeros((1, rate.shape[1])), np.cumsum(steps, axis=0)])
+
+    def contact_impulse(self) -> np.ndarray:
+        """The impulse (N*s, world) of the world-fixed obstacles on the arm from t = 0 to every
+        sample (n x 3): the trapezoidal integral of ``world_contact_force`` over the samples
+        (accurate to O(h^2) between the samples; keep every step for the closest balance)."""
+        return self._cumulative(self.output("world_contact_force"))
+
+    def contact_angular_impulse(self) -> np.ndarray:
+        """The angular impulse (N*m*s, world) of the world-fixed obstacles about the moving
+        centre of mass, as :meth:`contact_impulse`: the integral of ``world_contact_moment -
+        com x world_contact_force`` (the rate of the angular momentum about the centre of mass
+        that they cause)."""
+        force, com = self.output("world_contact_force"), self.output("com")
+        return self._cumulative(self.output("world_contact_moment") - np.cross(com, force))
 
     def conservation(self) -> dict[str, float]:
-        """Maximal relative drifts from t = 0 of momentum and total mechanical energy."""
+        """Maximal relative drifts from t = 0 of momentum and total mechanical energy; with
+        obstacles, of each momentum less the world-fixed obstacles' (angular) impulse, since
+        those exchange momentum with the world."""
+        linear, angular = self.output("linear_momentum"), self.output("angular_momentum")
+        if self.has_contact:
+            linear = linear - self.contact_impulse()
+            angular = angular - self.contact_angular_impulse()
         return {
-            "max_rel_err_linear_momentum": _rel_drift(self.output("linear_momentum")),
-            "max_rel_err_angular_momentum": _rel_drift(self.output("angular_momentum")),
+            "max_rel_err_linear_momentum": _rel_drift(linear),
+            "max_rel_err_angular_momentum": _rel_drift(angular),
             "max_rel_err_energy": _rel_drift(self.total_energy[:, None]),
+        }
+
+    def contact_figures(self) -> dict[str, Any]:
+        """With obstacles: the least clearance (m), the largest contact force (N) and the
+        world-fixed obstacles' impulse on the arm (N*s, world) over the run."""
+        if not self.has_contact:
+            return {}
+        return {
+            "min_clearance_m": float(np.min(self.output("min_clearance"))),
+            "max_contact_force_n": float(np.max(self.output("max_contact_force"))),
+            "contact_impulse_ns": [float(v) for v in self.contact_impulse()[-1]],
         }
 
     def summary(self) -> dict[str, Any]:
@@ -135,6 +178,7 @@ class SimulationResult:
             "slack": bool(tension.size and tension.min() <= 0.0),
             "diverged": self.diverged,
             "message": self.message,
+            **self.contact_figures(),
         }
         out["real_time_factor"] = out["sim_time_s"] / self.cpu_s if self.cpu_s > 0 else None
         return out

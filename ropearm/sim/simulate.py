@@ -108,6 +108,7 @@ def simulate(
         u0[:n_ropes] = law.command(x, u0[:n_ropes])
         u0[n_ropes : 2 * n_ropes] = 0.0
     y0 = lib.outputs(x, u0, model.p, model.d)
+    check_clear_start(model, y0)
     k = model.y_layout.offsets()["kinetic_energy"][0]
     e0 = float(y0[k] + y0[k + 1] + y0[k + 2])
     energy_limit = energy_limit_factor * max(abs(e0), 1.0)
@@ -221,6 +222,31 @@ def simulate(
         drive_command=np.concatenate(drive),  # recorded by the loop (m or N), saved with it
     )
     return result
+
+
+#: the penetration (m) below which a start counts as touching, not overlapping (round-off of
+#: a start placed exactly on a surface)
+START_PENETRATION_TOL_M = 1e-9
+
+
+def check_clear_start(model: Model, y: np.ndarray) -> None:
+    """ModelError naming the obstacle (``environment.obstacles[i]``) that the arm penetrates
+    by more than :data:`START_PENETRATION_TOL_M` at the initial state (outputs ``y``), with
+    the capsule and the penetration (m)."""
+    top = model.topology
+    if not top.obstacles:
+        return
+    clearance = y[model.y_layout.slice("clearance")].reshape(top.n_capsules, top.n_obstacles)
+    capsule, obstacle = np.unravel_index(int(np.argmin(clearance)), clearance.shape)
+    depth = -float(clearance[capsule, obstacle])
+    if depth > START_PENETRATION_TOL_M:
+        name = model.description.obstacles[obstacle].name
+        body = "the tip" if capsule == top.n_links else f"link {capsule + 1}"
+        raise ModelError(
+            f"environment.obstacles[{obstacle}]",
+            f"obstacle {name!r} overlaps {body} at the initial state (penetration "
+            f"{depth:.6g} m); move the obstacle or start the arm clear of it",
+        )
 
 
 def x0_list(x: np.ndarray) -> list[float]:

@@ -321,6 +321,8 @@ SWEEP = registry.SweepFacet(
             "float",
             "largest joint difference inside a group over the samples (rad)",
         ),
+        "min_clearance_m": ("float", "least arm-obstacle distance over the samples (m)"),
+        "max_contact_force_n": ("float", "largest normal contact force over the samples (N)"),
     },
     figure_needs={"tip_error_m": ("reference_dt", None)},
     default_figures=("max_rel_err_energy", "max_tension_n", "diverged"),
