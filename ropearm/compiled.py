@@ -44,23 +44,25 @@ def _load(built: BuiltLibrary) -> CompiledLibrary:
 
 @functools.lru_cache(maxsize=8)
 def symbolic_model(top: Topology):
-    """The expression graph of a topology (built once per process)."""
-    from .dynamics.symbolic import SymbolicModel
+    """The unrolled expression graph of a topology (built once per process): SX, or with
+    obstacles the unrolled arm with its contacts as kernel calls
+    (:func:`~ropearm.dynamics.graphs.expression_graph`)."""
+    from .dynamics.graphs import expression_graph
 
-    return SymbolicModel(top)
+    return expression_graph(top.with_codegen("unrolled") if top.codegen != "unrolled" else top)
 
 
 @functools.lru_cache(maxsize=8)
 def analysis_graph(top: Topology):
-    """The expression graph the analyses differentiate (built once per process): the
-    looped one (MX over loop kernels) for a looped topology, which builds in a fraction of
-    a second at any size, else the unrolled one (SX). Both offer ``x``, ``u``, ``p``,
-    ``xdot``, ``y``, ``kinematic_rates``, ``mass_matrix()``, ``full_residual(a)`` and
-    ``with_derived(expr)``."""
-    if top.codegen == "looped":
-        from .dynamics.looped.model import LoopedModel
+    """The expression graph the analyses differentiate (built once per process): the one
+    that generates the topology's code (:func:`~ropearm.dynamics.graphs.expression_graph`:
+    looped, MX over loop kernels, for a looped topology, which builds in a fraction of a
+    second at any size; else unrolled). Each offers ``x``, ``u``, ``p``, ``xdot``, ``y``,
+    ``kinematic_rates``, ``mass_matrix()``, ``full_residual(a)`` and ``with_derived(expr)``."""
+    from .dynamics.graphs import expression_graph
 
-        return LoopedModel(top)
+    if top.codegen == "looped":
+        return expression_graph(top)
     return symbolic_model(top)
 
 

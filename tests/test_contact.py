@@ -19,9 +19,8 @@ import pytest
 from scipy.integrate import solve_ivp
 
 import ropearm
+from ropearm.dynamics.graphs import expression_graph
 from ropearm.dynamics.layout import pack_parameters
-from ropearm.dynamics.looped.model import LoopedModel
-from ropearm.dynamics.symbolic import SymbolicModel
 from ropearm.dynamics.topology import Topology
 from ropearm.model import ModelDescription, ModelError, preset
 from ropearm.sim.simulate import simulate
@@ -75,8 +74,7 @@ GRAPHS = [
 
 def graph(desc: ModelDescription, variant="elastic", formulation=None, codegen="unrolled"):
     top = Topology.of(desc, variant=variant, formulation=formulation, codegen=codegen)
-    sym = (LoopedModel if codegen == "looped" else SymbolicModel)(top)
-    return top, sym, pack_parameters(desc, top)
+    return top, expression_graph(top), pack_parameters(desc, top)
 
 
 def function_of_x(sym, expr, name: str) -> ca.Function:
@@ -94,7 +92,7 @@ def test_contact_force_is_minus_the_potential_gradient(variant, formulation, cod
     desc = described(scene(damping_s_per_m=0.0))
     top, sym, p = graph(desc, variant, formulation, codegen)
     alone_top, alone, p_alone = graph(preset("small"), variant, formulation, codegen)
-    acc = (ca.SX if codegen == "unrolled" else ca.MX).zeros(top.nv, 1)
+    acc = ca.MX.zeros(top.nv, 1)  # the graph with obstacles is MX in both codes
     acc_alone = (ca.SX if codegen == "unrolled" else ca.MX).zeros(alone_top.nv, 1)
     res = function_of_x(sym, sym.inverse_dynamics_residual(acc), "res")
     res_alone = function_of_x(alone, alone.inverse_dynamics_residual(acc_alone), "res0")
@@ -294,6 +292,72 @@ def test_damped_impact_restitution_matches_hunt_crossley():
     assert e == pytest.approx(1 - c * v0, abs=2 * (c * v0) ** 2)
 
 
+def slope_model(tan_slope: float, mu: float, v_eps: float) -> tuple[ropearm.Model, np.ndarray]:
+    """The small preset's tip against a wall tilted by ``atan(tan_slope)`` about y (its
+    inward normal ``-(sin, 0, cos)``), with contact capsules of 0.1 mm so that the contact
+    point is the tip frame origin where the tip force acts (no couple about the contact);
+    and the unit direction along the surface in which a push along +z slides."""
+    th, r = np.arctan(tan_slope), 1e-4
+    normal = np.array([-np.sin(th), 0.0, -np.cos(th)])  # the wall's outward normal
+    quat = [np.cos((np.pi - th) / 2), 0.0, -np.sin((np.pi - th) / 2), 0.0]  # +z onto normal
+    law = {"damping_s_per_m": 2000.0, "friction": mu, "velocity_eps_m_s": v_eps}
+    wall = {"name": "slope", "shape": "halfspace", "contact": law, "quaternion_wxyz": quat,
+            "position_m": list(np.array([0, 0, TIP_Z]) - r * normal)}  # fmt: skip
+    model = ropearm.Model(described([wall], link_radius_m=r, tip_radius_m=r))
+    return model, np.array([-np.cos(th), 0.0, np.sin(th)])
+
+
+def test_sticking_on_a_tilted_surface_creeps_as_the_regularisation_allows():
+    """The tip pushed along the arm (5 N) against a surface tilted by theta: with tan(theta)
+    = 0.2 < mu = 0.3 it sticks and creeps down the slope at the regularisation's speed
+    ``v_eps atanh(tan(theta) / mu)`` (0.80 mm/s; within 1 %, the settled mean of the last
+    0.4 s); with tan(theta) = 0.4 > mu it slides more than ten times faster."""
+    mu, v_eps, force = 0.3, 1e-3, 5.0
+
+    def slope_speed(tan_slope: float) -> float:
+        model, down = slope_model(tan_slope, mu, v_eps)
+        res = simulate(model, at_rest(model), t_end=2.0, dt=4e-4,
+                       inputs={"tip_force": [0, 0, force]})  # fmt: skip
+        assert not res.diverged
+        assert res.output("max_contact_force")[-1] > 0.8 * force
+        late = res.times >= 1.6
+        tip, t = res.output("tip_position")[late], res.times[late]
+        return float(np.mean(np.diff(tip, axis=0) @ down / np.diff(t)))
+
+    creep = v_eps * np.arctanh(0.2 / mu)
+    assert slope_speed(0.2) == pytest.approx(creep, rel=0.01)
+    assert slope_speed(0.4) > 10 * creep
+
+
+def test_the_implicit_method_s_jacobian_includes_the_contact():
+    """The generated Jacobian-vector product at a penetrating state equals central
+    differences of the generated right-hand side (the contact's stiffness is in it), and the
+    implicit midpoint method settles the pressed tip at the same penetration as RK4 at a step
+    ten times RK4's."""
+    # the wall and the sphere (a box's Jacobian is long to compile; its derivative is
+    # CasADi's like the others')
+    obstacles = scene(damping_s_per_m=5.0, friction=0.3)[:2]
+    model = ropearm.Model(described(obstacles), jacobian=True)
+    lib, rng = model.library, np.random.default_rng(13)
+    x = near_state(model.topology, rng, angle=0.05, speed=0.2)
+    u = model.zero_input()
+    y = model.outputs(x, u)
+    assert float(y["max_contact_force"]) > 100.0  # deep enough for the contact to dominate
+    h = 1e-7
+    for _ in range(3):
+        dx = rng.normal(size=model.nx)
+        fd = (lib.ode(x + h * dx, u, model.p, model.d) - lib.ode(x - h * dx, u, model.p,
+                                                                  model.d)) / (2 * h)  # fmt: skip
+        jdx = lib.jvp(x, u, model.p, model.d, dx)
+        np.testing.assert_allclose(jdx, fd, atol=1e-5 * np.max(np.abs(jdx)), rtol=0)
+    k, n, force = 1e8, 1.5, 5.0
+    wall = wall_model(stiffness_n_per_m_n=k, exponent=n, damping_s_per_m=2000.0, friction=0.0)
+    res = simulate(wall, at_rest(wall), t_end=2.0, dt=4e-3, method="implicit-midpoint",
+                   inputs={"tip_force": [0, 0, force]})  # fmt: skip
+    assert not res.diverged
+    assert -res.output("min_clearance")[-1] == pytest.approx((force / k) ** (1 / n), rel=1e-6)
+
+
 # ------------------------------------------------------------------ graphs and identity
 
 
@@ -310,6 +374,24 @@ def test_unrolled_and_looped_graphs_agree_with_obstacles():
         for name in ("outputs", "xdot", "potential_energy"):
             a, b = f[name](x, u, p).full().ravel(), g[name](x, u, p).full().ravel()
             np.testing.assert_allclose(b, a, atol=1e-11 * max(1.0, np.max(np.abs(a))), rtol=0)
+
+
+@pytest.mark.parametrize("codegen", ["unrolled", "looped"])
+def test_the_compiled_rhs_behind_its_broad_phase_equals_the_exact_graph(codegen):
+    """The generated right-hand side skips the pairs that cannot touch (a real branch on a
+    bounding-sphere distance); at states in and out of contact it equals the graph that
+    evaluates every pair exactly, to round-off."""
+    desc = described(scene(damping_s_per_m=10.0, friction=0.3))
+    model = ropearm.Model(desc, codegen=codegen)
+    top, sym, p = graph(desc, codegen=codegen)
+    exact = sym.analysis_functions()["xdot"]
+    rng = np.random.default_rng(17)
+    u = np.zeros(sym.u_layout.size)
+    for angle in (0.02, 0.05, 0.1, 0.3):
+        x = near_state(top, rng, angle=angle, speed=1.0)
+        a = exact(x, u, p).full().ravel()
+        b = model.ode(x, u)
+        np.testing.assert_allclose(b, a, atol=1e-11 * max(1.0, np.max(np.abs(a))), rtol=0)
 
 
 def test_an_arm_alone_has_no_contact_parameters_outputs_or_digest():

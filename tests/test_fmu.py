@@ -419,3 +419,27 @@ def test_fmi3_error_cases(small_fmus):
     fmu.terminate()
     fmu.freeInstance()
     shutil.rmtree(d, ignore_errors=True)
+
+
+def test_an_fmu_with_obstacles_reports_clearance_and_tunes_their_poses(
+    small_obstacles_model, tmp_path
+):
+    """The clearance and contact outputs are FMU variables with their units, and the
+    obstacles' positions are tunable parameters: moving the wall 10 mm towards the tip
+    makes the least clearance at the start (the straight arm, tip sphere at 0.98 m) exactly
+    10 mm smaller; the run agrees with ropearm's own at the same step."""
+    path = build_fmu(small_obstacles_model, tmp_path / "obstacles.fmu", fmi=2)
+    assert not validate_fmu(str(path))
+    desc = read_model_description(str(path))
+    by_name = {v.name: v for v in desc.modelVariables}
+    assert by_name["min_clearance"].unit == "m" and by_name["min_clearance"].causality == "output"
+    assert by_name["obstacle[0].position[2]"].variability == "tunable"
+    names = ["min_clearance", "max_contact_force", "contact_energy"]
+    step = default_internal_step(small_obstacles_model)
+    base = simulate_fmu(str(path), stop_time=10 * step, output_interval=step, output=names)
+    moved = simulate_fmu(str(path), stop_time=10 * step, output_interval=step, output=names,
+                         start_values={"obstacle[0].position[2]": 0.99})  # fmt: skip
+    assert base["min_clearance"][0] == pytest.approx(0.02, abs=1e-12)
+    assert moved["min_clearance"][0] == pytest.approx(0.01, abs=1e-12)
+    own = ropearm.simulate(small_obstacles_model, t_end=10 * step, dt=step)
+    np.testing.assert_allclose(base["min_clearance"], own.output("min_clearance"), atol=1e-12)

@@ -450,3 +450,45 @@ def test_a_sweep_running_at_a_crash_resumes_after_the_restart(tmp_path):
         rows = client.get(f"/v1/sweeps/{sid}/result").json()["rows"]
     assert [r["status"] for r in rows] == ["succeeded"] * 10
     assert len(journal.read_text().splitlines()) == 10
+
+
+def test_obstacles_in_the_model_run_and_are_reported(tmp_path):
+    """A model with obstacles runs as the library runs it, its summary has the contact
+    figures; a bad obstacle is a 422 naming the field; one overlapping the start fails the
+    job with the obstacle named, before a step is taken (the overlap is a property of the
+    run's initial state, known only where the model is built)."""
+    model = ropearm.preset("small").to_dict()
+    wall = {"name": "wall", "shape": "halfspace", "position_m": [0, 0, 0.9805],
+            "quaternion_wxyz": [0, 1, 0, 0]}  # fmt: skip
+    model["environment"] = {"obstacles": [wall]}
+    body = {"model": model, "t_end": 0.02, "dt": 1e-4, "decimation": 1,
+            "inputs": {"tip_force": [0, 0, 5.0]}}  # fmt: skip
+    with server(tmp_path) as (client, _):
+        r = client.post("/v1/simulations", json=body)
+        assert r.status_code == 202, r.text
+        job = wait_for(client, r.json()["id"])
+        assert job["status"] == "succeeded", job
+        data = client.get(f"/v1/simulations/{job['id']}/result").json()
+        bad = {**wall, "quaternion_wxyz": [1, 1, 0, 0]}
+        r_bad = client.post(
+            "/v1/simulations",
+            json={**body, "model": {**model, "environment": {"obstacles": [bad]}}},
+        )
+        deep = {**wall, "position_m": [0, 0, 0.97]}
+        r_deep = client.post(
+            "/v1/simulations",
+            json={**body, "model": {**model, "environment": {"obstacles": [deep]}}},
+        )
+        assert r_deep.status_code == 202, r_deep.text  # the initial state is the run's
+        failed = wait_for(client, r_deep.json()["id"])
+    assert data["metadata"]["model"]["environment"]["obstacles"][0]["name"] == "wall"
+    assert job["summary"]["min_clearance_m"] < 0 < job["summary"]["max_contact_force_n"]
+    assert min(data["outputs"]["min_clearance"]) < 0 < max(data["outputs"]["max_contact_force"])
+    desc = ropearm.ModelDescription.from_dict(model)
+    ref = ropearm.simulate(ropearm.Model(desc), t_end=0.02, dt=1e-4,
+                           inputs={"tip_force": [0, 0, 5.0]})  # fmt: skip
+    np.testing.assert_array_equal(np.array(data["outputs"]["min_clearance"]),
+                                  ref.output("min_clearance"))  # fmt: skip
+    assert r_bad.status_code == 422
+    assert error_field(r_bad) == "model.environment.obstacles[0].quaternion_wxyz", r_bad.text
+    assert failed["status"] == "failed" and "'wall' overlaps" in failed["error"]

@@ -836,3 +836,43 @@ def test_arguments_are_checked_before_anything_binds(run_file, loaded, tmp_path,
     with pytest.raises(ValueError, match=r"^t: "):
         export_png(loaded, tmp_path / "a.png", t=float("inf"))
     assert not list(tmp_path.iterdir())
+
+
+def test_obstacles_forces_and_clearance_follow_the_run(small_obstacles_model):
+    """A run into a wall: the loaded run carries the contact outputs; the scene draws every
+    obstacle, one force arrow per pair from its contact point along its force (the largest
+    ARROW_M long) and the links' sleeves red where they touch; the plots add the clearance."""
+    import viser
+    from ropearm.web.obstacles import ARROW_M, ObstacleScene, clearance_rgb
+    from ropearm.web.plots import RunPlots
+
+    desc = small_obstacles_model.description.replace_values(
+        {"environment.obstacles[0].position_m": [0, 0, 0.9805]}  # 0.5 mm beyond the tip
+    )
+    model = small_obstacles_model.with_description(desc)
+    res = ropearm.simulate(model, t_end=0.05, dt=2e-4, inputs={"tip_force": [0, 0, 5.0]})
+    run = LoadedRun.from_result(res)
+    contact = run.contact
+    assert contact is not None and contact.points.shape == (run.n_frames, 14, 3)
+    last = run.n_frames - 1
+    assert contact.min_clearance[last] < 0 < contact.max_force[last]
+    server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
+    try:
+        layer = ObstacleScene(server.scene, run, "/environment")
+        assert len(layer.handles) == 1 + len(desc.obstacles) + 2  # frame, meshes, sleeves, arrows
+        layer.show_frame(last)
+        shafts = np.asarray(layer.arrows.points)
+        np.testing.assert_allclose(shafts[:, 0], contact.points[last], atol=1e-6)
+        lengths = np.linalg.norm(shafts[:, 1] - shafts[:, 0], axis=1)
+        largest = np.max(np.linalg.norm(contact.forces, axis=2))
+        force = np.linalg.norm(contact.forces[last], axis=1)
+        np.testing.assert_allclose(lengths, ARROW_M * force / largest, rtol=1e-5, atol=1e-9)
+        colours = np.asarray(layer.sleeves.batched_colors)
+        np.testing.assert_array_equal(colours, clearance_rgb(contact.body_clearance[last, :-1]))
+        assert tuple(colours[-1]) == (220, 40, 40)  # the last link touches the wall
+        plots = RunPlots(server.gui, run)
+        assert plots.contact is not None
+        plots.update(last, force=True)
+        layer.remove()
+    finally:
+        server.stop()

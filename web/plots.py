@@ -5,7 +5,8 @@
 * tension along one rope at the current time: the capstan profile, against the arc length
   from the motor (m, at t0);
 * conservation errors: relative drift from t0 of the total energy and of both momenta;
-* group bending: total bending (alpha, beta) of every group (deg) against time.
+* group bending: total bending (alpha, beta) of every group (deg) against time;
+* with obstacles: the least clearance (mm) and the largest contact force (N) against time.
 
 The time-series charts carry a vertical cursor at the current time: three samples at the
 cursor time are inserted into the x data, and a cursor series on its own fixed scale [0, 1]
@@ -206,6 +207,18 @@ class RunPlots:
             run.bending_deg.reshape(run.n_frames, -1),
             dashed=[ax == "beta" for _ in g for ax in ("alpha", "beta")],
         )
+        self.contact = None
+        if run.contact is not None:
+            c = run.contact
+            self.contact = TimeSeriesPlot(
+                gui,
+                run,
+                "Least clearance to the obstacles (mm) and largest contact force (N)",
+                "mm, N",
+                ["least clearance (mm)", "largest contact force (N)"],
+                np.stack([1e3 * c.min_clearance, c.max_force], axis=1),
+                dashed=[False, True],
+            )
         self.command = None
         if run.drive_command is not None:
             self.command = TimeSeriesPlot(
@@ -251,7 +264,7 @@ class RunPlots:
         now = time.monotonic()
         if force or now - self._last_series >= 1.0 / TIME_PLOT_HZ:
             self._last_series = now
-            for p in (self.motor, self.conservation, self.bending, self.command):
+            for p in (self.motor, self.conservation, self.bending, self.contact, self.command):
                 if p is not None:
                     p.update(frame)
             self._pending = False

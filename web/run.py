@@ -40,11 +40,15 @@ SLACK_RGB = (170, 170, 170)  # a slack division (zero tension)
 @dataclass(frozen=True)
 class ContactFrames:
     """Per-frame contact outputs of a run (world frame): contact points (F, P, 3) m, forces
-    on the arm (F, P, 3) N, the least clearance (F,) m; P capsule-obstacle pairs."""
+    on the arm (F, P, 3) N, the least clearance (F,) m, every capsule's least clearance
+    (F, C) m and the largest normal force (F,) N; P capsule-obstacle pairs, C capsules (the
+    links, then the tip)."""
 
     points: np.ndarray
     forces: np.ndarray
     min_clearance: np.ndarray
+    body_clearance: np.ndarray
+    max_force: np.ndarray
 
     @classmethod
     def of(cls, result, idx: np.ndarray) -> ContactFrames | None:
@@ -55,6 +59,8 @@ class ContactFrames:
             points=result.output("contact_point")[idx].astype(np.float32),
             forces=result.output("contact_force")[idx].astype(np.float32),
             min_clearance=result.output("min_clearance")[idx],
+            body_clearance=result.output("body_clearance")[idx],
+            max_force=result.output("max_contact_force")[idx],
         )
 
 

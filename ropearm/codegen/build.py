@@ -69,16 +69,11 @@ def _no_progress(stage: str, fraction: float) -> None:
 
 
 def expression_graph(top: Topology):
-    """The expression graph that generates the code of ``top``: unrolled
-    (:class:`~ropearm.dynamics.symbolic.SymbolicModel`, SX) or looped
-    (:class:`~ropearm.dynamics.looped.model.LoopedModel`, MX over SX kernels)."""
-    if top.codegen == "looped":
-        from ..dynamics.looped.model import LoopedModel
+    """The expression graph that generates the code of ``top``
+    (:func:`ropearm.dynamics.graphs.expression_graph`)."""
+    from ..dynamics.graphs import expression_graph as graph_of
 
-        return LoopedModel(top)
-    from ..dynamics.symbolic import SymbolicModel
-
-    return SymbolicModel(top)
+    return graph_of(top)
 
 
 def generate_sources(top: Topology, out_dir: Path) -> dict:

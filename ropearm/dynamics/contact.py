@@ -19,12 +19,16 @@ along the normal is the same at its witness point and at the contact point (they
 along the normal).
 
 The last link carries two capsules (its own and the tip's): per obstacle only the deeper of
-the two is in contact (:func:`deeper_of`).
+the two is in contact (:func:`deeper_of`, :func:`kept_pairs`).
 
-The unrolled graph (:mod:`.symbolic`) calls :func:`pair_contact` in a loop over capsules and
-obstacles; the looped one (:mod:`.looped.model`) maps :func:`pair_kernel` (the same
-expressions as a function) over the capsules, one call per obstacle. Both are O(capsules x
-obstacles).
+Both graphs (:class:`~.contact_graph.ContactGraph` for the unrolled code,
+:class:`~.looped.model.LoopedModel`) map the kernels over the capsules, one call per
+obstacle (:func:`capsule_pairs`, :func:`capsule_wrenches`): :func:`pair_kernel` (every pair
+exactly: the outputs, the analyses) and :func:`switched_pair_kernel` (the exported
+right-hand side: a bounding-sphere test, :func:`broad_bound`, branches around the exact
+kernel, so that a pair that cannot touch costs a few flops). The work is O(capsules x
+obstacles), the generated code O(kinds of obstacle); the kernels are built once per shape
+and frame (cached: a CasADi function is immutable).
 
 Conventions: an obstacle's pose parameters are its local origin and rotation (local to its
 frame, row major in the parameter vector), its ``size`` 3-vector that of
@@ -34,6 +38,7 @@ segment ``[a, b]`` given in its body's coordinates.
 
 from __future__ import annotations
 
+import functools
 from typing import NamedTuple
 
 import casadi as ca
@@ -174,18 +179,14 @@ def obstacle_of_column(col: SX) -> dict:
     return out
 
 
+@functools.cache
 def pair_kernel(shape: str, frame: str) -> ca.Function:
     """:func:`pair_contact` as a function of one capsule (its body's rotation, column major,
     origin, twist; the capsule's ends in body coordinates and its radius), the obstacle's
     :data:`OBSTACLE_COLUMN` and the platform's motion, to the arm body's wrench (moment,
     force; body coordinates), the platform's reaction wrench (platform coordinates; zero for
     a world-fixed obstacle), the distance, contact point, force, normal force and energy."""
-    rot, pos, w, v = SX.sym("rot", 9), SX.sym("pos", 3), SX.sym("w", 3), SX.sym("v", 3)
-    a, b, r = SX.sym("a", 3), SX.sym("b", 3), SX.sym("r")
-    col = SX.sym("obstacle", OBSTACLE_COLUMN)
-    prot, ppos, pw, pv = SX.sym("prot", 9), SX.sym("ppos", 3), SX.sym("pw", 3), SX.sym("pv", 3)
-    body = BodyMotion(ca.reshape(rot, 3, 3), pos, w, v)
-    platform = BodyMotion(ca.reshape(prot, 3, 3), ppos, pw, pv)
+    args, body, a, b, r, col, platform = _kernel_inputs()
     pc = pair_contact(shape, frame, body, a, b, r, obstacle_of_column(col), platform)
     wrench = ca.vertcat(*body.wrench_at(pc.force, pc.point))
     reaction = (
@@ -195,7 +196,7 @@ def pair_kernel(shape: str, frame: str) -> ca.Function:
     )
     return ca.Function(
         f"ropearm_k_contact_{shape}_{frame}",
-        [rot, pos, w, v, a, b, r, col, prot, ppos, pw, pv],
+        args,
         [wrench, reaction, pc.distance, pc.point, pc.force, pc.normal_force, pc.energy],
     )
 
@@ -218,6 +219,166 @@ def deeper_of(first: PairContact, second: PairContact) -> tuple[PairContact, Pai
     return keep(first, ca.logic_not(second_deeper)), keep(second, second_deeper)
 
 
+# --- the right-hand side's kernel: a broad phase with a real branch ----------------------
+
+
+def broad_bound(shape: str, a: SX, b: SX, r: SX, c: SX, rot: SX, size: SX) -> SX:
+    """A lower bound (m) on the signed distance of the capsule ``[a, b]`` (world) of radius
+    ``r`` to an obstacle (local origin ``c``, rotation ``rot``, ``size``): exact for a
+    half-space; for the others the distance between bounding spheres (the segment's about
+    its midpoint, the obstacle's about its origin), O(1) and a few flops."""
+    if shape == "halfspace":
+        n = rot[:, 2]
+        return ca.fmin(ca.dot(a - c, n), ca.dot(b - c, n)) - r
+    bounding = {"sphere": size[0], "capsule": size[0] + size[1], "box": dist.norm(size)}[shape]
+    return dist.norm(0.5 * (a + b) - c) - 0.5 * dist.norm(b - a) - r - bounding
+
+
+def _kernel_inputs() -> tuple[list[SX], BodyMotion, SX, SX, SX, SX, BodyMotion]:
+    """The symbols of one capsule-obstacle pair's kernel (see :func:`pair_kernel`)."""
+    rot, pos, w, v = SX.sym("rot", 9), SX.sym("pos", 3), SX.sym("w", 3), SX.sym("v", 3)
+    a, b, r = SX.sym("a", 3), SX.sym("b", 3), SX.sym("r")
+    col = SX.sym("obstacle", OBSTACLE_COLUMN)
+    prot, ppos, pw, pv = SX.sym("prot", 9), SX.sym("ppos", 3), SX.sym("pw", 3), SX.sym("pv", 3)
+    args = [rot, pos, w, v, a, b, r, col, prot, ppos, pw, pv]
+    body = BodyMotion(ca.reshape(rot, 3, 3), pos, w, v)
+    platform = BodyMotion(ca.reshape(prot, 3, 3), ppos, pw, pv)
+    return args, body, a, b, r, col, platform
+
+
+@functools.cache
+def switched_pair_kernel(shape: str, frame: str) -> ca.Function:
+    """The right-hand side's kernel of one pair: the arm body's wrench, the platform's
+    reaction (as :func:`pair_kernel`) and a distance, behind a broad phase
+    (:func:`broad_bound`) that is a real branch in the generated C. Where the bound is
+    positive the pair cannot touch: the wrenches are zero (as the law gives them there) and
+    the distance is the bound; else the exact kernel runs and the distance is exact. So
+    ``distance < 0`` exactly when the pair penetrates, which is all the merge of the last
+    link's and the tip's pairs (:func:`deeper_of`) needs."""
+    args, body, a, b, r, col, platform = _kernel_inputs()
+    obstacle = obstacle_of_column(col)
+    c, rot = obstacle_in_world(frame, obstacle["position"], obstacle["rotation"], platform)
+    aw, bw = body.pos + ca.mtimes(body.rot, a), body.pos + ca.mtimes(body.rot, b)
+    bound = broad_bound(shape, aw, bw, r, c, rot, obstacle["size"])
+    exact = pair_kernel(shape, frame)
+    wrench, reaction, distance = exact(*args)[:3]
+    tag = f"{shape}_{frame}"
+    near = ca.Function(f"ropearm_k_contact_near_{tag}", args, [wrench, reaction, distance])
+    far = _far_kernel(tag, args)
+    check = ca.Function(f"ropearm_k_contact_bound_{tag}", args, [bound])
+    branch = ca.Function.if_else(f"ropearm_k_contact_branch_{tag}", far, near)
+    mx = [ca.MX.sym(check.name_in(i), s.sparsity()) for i, s in enumerate(args)]
+    gap = check(*mx)
+    outs = branch(gap > 0, *mx)
+    distance_out = ca.if_else(gap > 0, gap, outs[2])
+    return ca.Function(f"ropearm_k_contact_rhs_{tag}", mx, [outs[0], outs[1], distance_out])
+
+
+def _far_kernel(tag: str, args: list[SX]) -> ca.Function:
+    """The far branch: zero wrenches (its distance output is replaced by the bound)."""
+    return ca.Function(
+        f"ropearm_k_contact_far_{tag}", args, [SX.zeros(6, 1), SX.zeros(6, 1), SX.zeros(1, 1)]
+    )
+
+
+# --- assembly over the capsules (MX; both graphs) -----------------------------------------
+
+
+class CapsuleColumns(NamedTuple):
+    """The kernels' inputs for every capsule (one column each: the links, then the tip):
+    body rotation (9, column major), origin, twist (angular, linear; body coordinates),
+    axis ends (body coordinates) and radius; the obstacles' :data:`OBSTACLE_COLUMN` (one
+    column each); the platform's rotation, origin and twist."""
+
+    rot: ca.MX
+    pos: ca.MX
+    w: ca.MX
+    v: ca.MX
+    a: ca.MX
+    b: ca.MX
+    r: ca.MX
+    obstacles: ca.MX
+    platform: tuple
+
+    def kernel_args(self, o: int) -> list:
+        return [self.rot, self.pos, self.w, self.v, self.a, self.b, self.r,
+                self.obstacles[:, o], *self.platform]  # fmt: skip
+
+
+def kept_pairs(distance, n_capsules: int):
+    """1 for every capsule's pair with one obstacle (``distance``: 1 x capsules), but of the
+    last link's and the tip's only the deeper one (:func:`deeper_of`)."""
+    tip_deeper = distance[n_capsules - 1] < distance[n_capsules - 2]
+    return ca.horzcat(ca.MX.ones(1, n_capsules - 2), ca.logic_not(tip_deeper), tip_deeper)
+
+
+def capsule_wrenches(obstacles: tuple, cols: CapsuleColumns) -> tuple[ca.MX, ca.MX]:
+    """The contact wrench on every capsule's body (6 x capsules: moment about the body
+    origin, force; body coordinates) and the platform's reaction (6), by the broad-phase
+    kernels (:func:`switched_pair_kernel`) mapped over the capsules, once per obstacle
+    (``obstacles``: the topology's ``(shape, frame)``)."""
+    nc = cols.rot.shape[1]
+    on_capsules, on_platform = ca.MX.zeros(6, nc), ca.MX.zeros(6, 1)
+    for o, (shape, frame) in enumerate(obstacles):
+        wrench, reaction, d = switched_pair_kernel(shape, frame).map(nc)(*cols.kernel_args(o))
+        kept = ca.repmat(kept_pairs(d, nc), 6, 1)
+        on_capsules = on_capsules + wrench * kept
+        on_platform = on_platform + ca.sum2(reaction * kept)
+    return on_capsules, on_platform
+
+
+def capsule_pairs(obstacles: tuple, cols: CapsuleColumns) -> dict[str, ca.MX]:
+    """Every pair exactly (the outputs): :func:`pair_kernel` mapped over the capsules, once
+    per obstacle, the last link's and the tip's merged. One row per obstacle and one column
+    per capsule: ``distance``, ``normal`` (force), ``energy``; three rows per obstacle:
+    ``point``, ``force``."""
+    nc = cols.rot.shape[1]
+    rows = {k: [] for k in ("distance", "point", "force", "normal", "energy")}
+    for o, (shape, frame) in enumerate(obstacles):
+        _w, _r, d, point, force, normal, energy = pair_kernel(shape, frame).map(nc)(
+            *cols.kernel_args(o)
+        )
+        kept = kept_pairs(d, nc)
+        rows["distance"].append(d)
+        rows["point"].append(point)
+        rows["force"].append(force * ca.repmat(kept, 3, 1))
+        rows["normal"].append(normal * kept)
+        rows["energy"].append(energy * kept)
+    return {k: ca.vertcat(*v) for k, v in rows.items()}
+
+
+def contact_outputs(obstacles: tuple, rows: dict[str, ca.MX]) -> dict[str, ca.MX]:
+    """The contact output blocks (:data:`~ropearm.dynamics.outputs.OUTPUTS`) from
+    :func:`capsule_pairs`."""
+    no = len(obstacles)
+    distances = ca.vec(rows["distance"])
+    dmin, pair = closest(distances, no)
+    body_min = rows["distance"][0, :]
+    for o in range(1, no):
+        body_min = ca.fmin(body_min, rows["distance"][o, :])
+    world = [o for o, (_shape, frame) in enumerate(obstacles) if frame == "world"]
+    force = ca.MX.zeros(3, 1)
+    moment = ca.MX.zeros(3, 1)
+    for o in world:
+        f, x = rows["force"][3 * o : 3 * o + 3, :], rows["point"][3 * o : 3 * o + 3, :]
+        force = force + ca.sum2(f)
+        moment = moment + ca.sum2(ca.cross(x, f))
+    normal = ca.vec(rows["normal"])
+    return {
+        "clearance": distances,
+        "body_clearance": ca.vec(body_min),
+        "min_clearance": dmin,
+        "closest_pair": pair,
+        "contact_normal_force": normal,
+        "contact_force": ca.vec(rows["force"]),
+        "contact_point": ca.vec(rows["point"]),
+        "max_contact_force": ca.mmax(normal),
+        "contact_energy": ca.sum1(ca.sum2(rows["energy"])),
+        "world_contact_force": force,
+        "world_contact_moment": moment,
+    }
+
+
 def closest(distances, n_obstacles: int):
     """``(minimum, [capsule, obstacle])`` of the pair distances (capsule-major vector, SX or
     MX): the first pair at the minimum."""
@@ -232,14 +393,21 @@ __all__ = [
     "LAW",
     "OBSTACLE_COLUMN",
     "BodyMotion",
+    "CapsuleColumns",
     "PairContact",
+    "broad_bound",
+    "capsule_pairs",
+    "capsule_wrenches",
     "closest",
     "contact_law",
+    "contact_outputs",
     "deeper_of",
     "friction_gain",
+    "kept_pairs",
     "obstacle_in_world",
     "pair_contact",
     "pair_kernel",
     "positive_power",
     "proximity",
+    "switched_pair_kernel",
 ]

@@ -20,18 +20,31 @@ def saddle_point_accelerations(mass, bias, g: np.ndarray, gamma) -> ca.MX:
     return free + ca.mtimes(resp, lam)
 
 
-def exported_functions(graph, derived: ca.Function, ode: ca.Function) -> dict[str, ca.Function]:
+def exported_functions(
+    graph, derived: ca.Function, ode: ca.Function, jvp_of_ode: bool = False
+) -> dict[str, ca.Function]:
     """``ropearm_derived(p) -> d``, ``ropearm_ode(x, u, p, d) -> xdot``,
     ``ropearm_outputs(x, u, p, d) -> y`` and, when the topology asks for the Jacobian,
     ``ropearm_ode_jvp(x, u, p, d, dx) -> J dx`` (forward-mode AD) of ``graph`` (a
-    ``SymbolicModel`` or a ``LoopedModel``)."""
+    ``SymbolicModel`` or a ``LoopedModel``): of its ``xdot`` expression, or with
+    ``jvp_of_ode`` of the ``ode`` function itself (MX, through its branches)."""
     args = [graph.x, graph.u, graph.p, graph.d]
     out = {
         "derived": derived,
         "ode": ode,
         "outputs": ca.Function("ropearm_outputs", args, [graph.y], ARG_NAMES, ["y"]),
     }
-    if graph.top.jacobian:
+    if graph.top.jacobian and jvp_of_ode:
+        mx = [ca.MX.sym(n, ode.sparsity_in(i)) for i, n in enumerate(ARG_NAMES)]
+        dx = ca.MX.sym("dx", graph.x.numel())
+        out["ode_jvp"] = ca.Function(
+            "ropearm_ode_jvp",
+            [*mx, dx],
+            [ca.jtimes(ode(*mx), mx[0], dx)],
+            [*ARG_NAMES, "dx"],
+            ["jdx"],
+        )
+    elif graph.top.jacobian:
         dx = type(graph.x).sym("dx", graph.x.numel())
         out["ode_jvp"] = ca.Function(
             "ropearm_ode_jvp",

@@ -180,7 +180,7 @@ class SymbolicModel(SymbolicDynamics):
         wrenches = external_wrenches(self.chain, self.chain_state, U)
         self.ropes = self._rope_wrenches(par, U)
         wrenches.add(self.ropes.wrench_n, self.ropes.wrench_f)
-        self.contacts = self._contacts(par, wrenches)
+        self._contact_inputs(par, wrenches)
         tau, spring_energy = self._connecting_torques(par)
         self.applied = (wrenches, tau)
         self._formulation(par, wrenches, tau)
@@ -261,36 +261,21 @@ class SymbolicModel(SymbolicDynamics):
         tip_start = chain.tip_origin - ca.vertcat(0, 0, par["arm.tip_length"])
         return [*out, (chain.last, tip_start, chain.tip_origin, par["arm.radius"][n])]
 
-    def _contacts(self, par: dict, wrenches: BodyWrenches) -> list[contact.PairContact]:
-        """Every capsule-obstacle pair (capsule-major) by :func:`~.contact.pair_contact` (the
-        last link's and the tip's merged by :func:`~.contact.deeper_of`); its force added to
-        the capsule's node wrench and, for a platform-fixed obstacle, its reaction to the
-        platform's."""
-        top = self.top
-        if not top.obstacles:
-            return []
-        cs, no = self.chain_state, top.n_obstacles
-        motion = [contact.BodyMotion(cs.rw[i], cs.pw[i], cs.w[i], cs.v[i]) for i in
-                  range(self.chain.n_nodes)]  # fmt: skip
-        capsules = self._capsules(par)
-        pcs = [
-            contact.pair_contact(shape, frame, motion[node], a, b, r, obstacle, motion[0])
-            for node, a, b, r in capsules
-            for (shape, frame), obstacle in zip(top.obstacles, par["obstacles"], strict=True)
-        ]
-        link, tip = (top.n_capsules - 2) * no, (top.n_capsules - 1) * no
-        for o in range(no):
-            pcs[link + o], pcs[tip + o] = contact.deeper_of(pcs[link + o], pcs[tip + o])
-        for k, pc in enumerate(pcs):
-            node, frame = capsules[k // no][0], top.obstacles[k % no][1]
-            n, f = motion[node].wrench_at(pc.force, pc.point)
-            wrenches.n[node] += n
-            wrenches.f[node] += f
-            if frame == "platform":
-                n0, f0 = motion[0].wrench_at(-pc.force, pc.point)
-                wrenches.n[0] += n0
-                wrenches.f[0] += f0
-        return pcs
+    def _contact_inputs(self, par: dict, wrenches: BodyWrenches) -> None:
+        """With obstacles: the contact wrench of every node as a symbol (``contact_w``, 6 per
+        node: moment about the node origin, force; node coordinates) added to the applied
+        wrenches. The contacts themselves are kernel calls of the graph around this one
+        (:class:`~ropearm.dynamics.contact_graph.ContactGraph`), which feeds them in."""
+        self.contact_w = None
+        self.capsules = self._capsules(par) if self.top.obstacles else []
+        if not self.top.obstacles:
+            return
+        nodes = self.chain.n_nodes
+        self.contact_w = SX.sym("contact_wrench", 6 * nodes)
+        wrenches.add(
+            [self.contact_w[6 * i : 6 * i + 3] for i in range(nodes)],
+            [self.contact_w[6 * i + 3 : 6 * i + 6] for i in range(nodes)],
+        )
 
     def _connecting_torques(self, par: dict) -> tuple[list, SX]:
         """Joint torques (N*m) and elastic energy (J) of the connecting ropes: torsion springs
@@ -375,8 +360,7 @@ class SymbolicModel(SymbolicDynamics):
         chain, cs = self.chain, self.chain_state
         momenta = diag.body_momenta(chain, cs)
         self.kinetic_energy = diag.kinetic_energy(cs, momenta)
-        self.contact_energy = sum((pc.energy for pc in self.contacts), SX(0.0))
-        self.potential_energy = spring_energy + self.ropes.energy + self.contact_energy
+        self.potential_energy = spring_energy + self.ropes.energy
         self.linear_momentum, angular_origin = diag.momentum(cs, momenta)
         self.com = diag.centre_of_mass(chain, cs)
         self.angular_momentum = diag.angular_momentum_about(
@@ -404,42 +388,40 @@ class SymbolicModel(SymbolicDynamics):
             "angular_momentum": [self.angular_momentum],
             "com": [self.com],
         }
-        if top.obstacles:
-            blocks.update(self._contact_outputs())
-        check_expressions(blocks, "SymbolicModel", top)
+        # the arm's outputs; with obstacles the contact blocks follow them (ContactGraph)
+        check_expressions(blocks, "SymbolicModel", top.without_obstacles())
         parts = []
-        for name, shape in self.y_layout.blocks:
+        for name, shape in output_layout(top.without_obstacles()).blocks:
             block = ca.vertcat(*blocks[name]) if blocks[name] else SX(0, 1)
             if block.numel() != int(np.prod(shape)):
                 raise AssertionError(f"output {name}: {block.numel()} values for shape {shape}")
             parts.append(block)
         return ca.vertcat(*parts)
 
-    def _contact_outputs(self) -> dict[str, list]:
-        """The contact output blocks (:data:`~ropearm.dynamics.outputs.OUTPUTS`)."""
-        top, pcs = self.top, self.contacts
-        no = top.n_obstacles
-        distances = ca.vertcat(*[pc.distance for pc in pcs])
-        dmin, pair = contact.closest(distances, no)
-        world = [pc for k, pc in enumerate(pcs) if top.obstacles[k % no][1] == "world"]
-        normal = ca.vertcat(*[pc.normal_force for pc in pcs])
-        return {
-            "clearance": [distances],
-            "body_clearance": [ca.mmin(distances[c * no : (c + 1) * no])
-                               for c in range(top.n_capsules)],
-            "min_clearance": [dmin],
-            "closest_pair": [pair],
-            "contact_normal_force": [normal],
-            "contact_force": [pc.force for pc in pcs],
-            "contact_point": [pc.point for pc in pcs],
-            "max_contact_force": [ca.mmax(normal)],
-            "contact_energy": [self.contact_energy],
-            "world_contact_force": [sum((pc.force for pc in world), SX.zeros(3, 1))],
-            "world_contact_moment": [sum((ca.cross(pc.point, pc.force) for pc in world),
-                                         SX.zeros(3, 1))],
-        }  # fmt: skip
-
     # ------------------------------------------------------------------ functions
+    def contact_kinematics(self) -> ca.Function:
+        """``(x, p, d) ->`` the inputs of the contact kernels: every capsule's body motion
+        (18 x capsules: rotation column major, origin, twist), axis ends and radius (7 x
+        capsules), every obstacle's :data:`~.contact.OBSTACLE_COLUMN` and the platform's
+        motion (18)."""
+        cs, par = self.chain_state, self._params()
+
+        def motion(i: int) -> SX:
+            return ca.vertcat(ca.reshape(cs.rw[i], 9, 1), cs.pw[i], cs.w[i], cs.v[i])
+
+        bodies = ca.horzcat(*[motion(node) for node, _a, _b, _r in self.capsules])
+        ends = ca.horzcat(*[ca.vertcat(a, b, r) for _node, a, b, r in self.capsules])
+        columns = ca.horzcat(*[
+            ca.vertcat(o["position"], ca.reshape(o["rotation"].T, 9, 1), o["size"],
+                       *(o[law] for law in contact.LAW))
+            for o in par["obstacles"]
+        ])  # fmt: skip
+        return ca.Function(
+            "ropearm_contact_kinematics",
+            [self.x, self.p, self.d],
+            [bodies, ends, columns, motion(0)],
+        )
+
     def _expansion_ode(self) -> ca.Function:
         """xdot of the expansion formulation: M a = b + G^T lambda, G a = stabilisation."""
         args = [self.x, self.u, self.p, self.d]
@@ -456,6 +438,7 @@ class SymbolicModel(SymbolicDynamics):
     def functions(self) -> dict[str, ca.Function]:
         """The CasADi functions that the generated C library exports
         (:func:`~ropearm.dynamics.exports.exported_functions`)."""
+        self._refuse_contact_inputs("functions")
         if self.top.formulation == "expansion":
             ode = self._expansion_ode()
         else:
@@ -465,6 +448,13 @@ class SymbolicModel(SymbolicDynamics):
         derived = ca.Function("ropearm_derived", [self.p], [self.d_expr], ["p"], ["d"])
         return exported_functions(self, derived, ode)
 
+    def _refuse_contact_inputs(self, what: str) -> None:
+        if self.contact_w is not None:
+            raise TypeError(
+                f"{what}: with obstacles the unrolled arm takes its contact wrenches as inputs; "
+                "the complete graph is ContactGraph (ropearm.dynamics.graphs.expression_graph)"
+            )
+
     def with_derived(self, expr: SX) -> SX:
         """``expr`` with the derived parameters substituted, a function of (x, u, p) only."""
         return ca.substitute(expr, self.d, self.d_expr)
@@ -472,6 +462,7 @@ class SymbolicModel(SymbolicDynamics):
     def analysis_functions(self) -> dict[str, ca.Function]:
         """Functions of (x, u, p) for analysis and tests (evaluated by CasADi); the
         expansion formulation's ``xdot`` and ``qdd`` are MX functions around its ODE."""
+        self._refuse_contact_inputs("analysis_functions")
         args, names = [self.x, self.u, self.p], ["x", "u", "p"]
         sub = self.with_derived
         exprs = {

@@ -142,6 +142,10 @@ class Topology:
                 raise ValueError(f"codegen: {problem}")
         return dataclasses.replace(self, codegen=codegen)
 
+    def without_obstacles(self) -> Topology:
+        """This topology without its obstacles (the arm's own part of the code)."""
+        return dataclasses.replace(self, obstacles=()) if self.obstacles else self
+
     def elastic(self) -> Topology:
         """The elastic counterpart (same structure and laws)."""
         return Topology(

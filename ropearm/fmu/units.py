@@ -15,6 +15,7 @@ BASE_UNITS: dict[str, dict[str, int]] = {
     "m": {"m": 1},
     "rad": {"rad": 1},
     "m/s": {"m": 1, "s": -1},
+    "s/m": {"s": 1, "m": -1},
     "rad/s": {"rad": 1, "s": -1},
     "N": {"kg": 1, "m": 1, "s": -2},
     "N.m": {"kg": 1, "m": 2, "s": -2},

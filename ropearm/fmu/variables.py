@@ -71,7 +71,7 @@ class Scalar:
 
     name: str
     block: str
-    unit: str
+    unit: str | None
     description: str
     start: str | float
     min: float
@@ -99,6 +99,18 @@ GROUP_PARAMETERS = (
     Scalar("group[{g}].damping", "groups.damping", "s",
            "damping coefficient cc of the connecting ropes of group {g}", "damping_s", 0.0,
            10.0),
+)  # fmt: skip
+#: tunable contact parameters of every obstacle (in this order, obstacle by obstacle; the
+#: start value is the attribute of its contact law); its position is tunable too
+OBSTACLE_PARAMETERS = (
+    Scalar("obstacle[{o}].stiffness", "obstacles.stiffness", None,
+           "contact stiffness k of obstacle {name}, in N/m^n (n its exponent, fixed; no FMI "
+           "unit, its dimension depends on n)",
+           "stiffness_n_per_m_n", 1e-6, 1e15),
+    Scalar("obstacle[{o}].damping", "obstacles.damping", "s/m",
+           "Hunt-Crossley damping c of obstacle {name}", "damping_s_per_m", 0.0, 1e4),
+    Scalar("obstacle[{o}].friction", "obstacles.friction", DIMENSIONLESS,
+           "Coulomb friction coefficient of obstacle {name}", "friction", 0.0, 10.0),
 )  # fmt: skip
 #: inputs of every driving rope, by variant (``rigid``: the motor tension; else the reel-in)
 ROPE_INPUTS = {
@@ -236,6 +248,27 @@ def _parameters(model: Model) -> list[Variable]:
             index = po[decl.block][0] + g
             out.append(_scalar(decl, "parameter", "tunable", K_P, index, group.connecting_rope,
                                g=g))  # fmt: skip
+    return out + _obstacle_parameters(model)
+
+
+def _obstacle_parameters(model: Model) -> list[Variable]:
+    """Per obstacle its local origin (m, in its frame) and contact law, tunable (the
+    orientation and the sizes are fixed: they are not single numbers of the law)."""
+    po, out = model.p_layout.offsets(), []
+    for o, obstacle in enumerate(model.description.obstacles):
+        k = po["obstacles.position"][0] + 3 * o
+        for i in range(3):
+            out.append(
+                Variable(
+                    f"obstacle[{o}].position[{i}]", "parameter", "tunable",
+                    f"origin of obstacle {obstacle.name} ({obstacle.shape}), {obstacle.frame} "
+                    "frame", "m", K_P, k + i, start=float(obstacle.position_m[i]), min=-1e6,
+                    max=1e6,
+                )
+            )  # fmt: skip
+        for decl in OBSTACLE_PARAMETERS:
+            out.append(_scalar(decl, "parameter", "tunable", K_P, po[decl.block][0] + o,
+                               obstacle.contact, o=o, name=obstacle.name))  # fmt: skip
     return out
 
 

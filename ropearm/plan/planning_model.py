@@ -138,8 +138,11 @@ def planning_functions(model: Model) -> PlanningFunctions:
     """The planning functions of ``model``'s description (a model of any variant)."""
     pm = planning_model(model)
     top = pm.topology
-    sm = symbolic_model(top)
-    p = ca.DM(pm.p)
+    # the planner moves the arm alone: obstacles are not in its transcription (yet), so it
+    # takes the arm's graph and the arm's leading part of the parameter vector
+    arm = top.without_obstacles()
+    sm = symbolic_model(arm)
+    p = ca.DM(pm.p[: sm.p_layout.size])
     x = ca.SX.sym("x", pm.nx)
     tension = ca.SX.sym("T", top.n_ropes)
     acc = ca.SX.sym("acc", 6 + 2 * top.n_groups)

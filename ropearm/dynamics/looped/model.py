@@ -202,9 +202,13 @@ class LoopedModel(SymbolicDynamics):
         )  # fmt: skip
         self.tip_origin = ca.vertcat(0, 0, par["links.length"][n - 1]) + par["tip.offset"]
         self.wrenches = self.ropes.wrenches + self._external(U)
-        self.contacts = self._contacts(par) if top.obstacles else None
+        self.contacts = (
+            contact.capsule_pairs(top.obstacles, self._capsule_columns(par))
+            if top.obstacles
+            else None
+        )
         if self.contacts is not None:
-            self.wrenches = self.wrenches + self.contacts["wrenches"]
+            self.wrenches = self.wrenches + self._contact_wrenches(par)
         self.tau, self.spring_energy = self._connecting_torques(par, D)
         rates = X["group_rates" if top.formulation == "reduced" else "joint_rates"]
         self.kinematic_rates = ca.vertcat(pos_rate, quat_rate, rates)
@@ -267,74 +271,29 @@ class LoopedModel(SymbolicDynamics):
             *(par[f"obstacles.{law}"][o] for law in contact.LAW),
         )
 
-    def _contacts(self, par: dict) -> dict[str, MX]:
-        """Every capsule-obstacle pair: :func:`~..contact.pair_kernel` mapped over the
-        capsules (the links, then the tip on the last link), once per obstacle; the last
-        link's and the tip's pairs merged as by :func:`~..contact.deeper_of`. Returns the
-        contact wrench of every body (6 x bodies, as :attr:`wrenches`) and, one row per
-        obstacle and one column per capsule, the distances, normal forces and energies, and
-        the points and forces (3 rows per obstacle)."""
-        n, nc = self.top.n_links, self.top.n_capsules
+    def _capsule_columns(self, par: dict) -> contact.CapsuleColumns:
+        """The contact kernels' inputs (:class:`~..contact.CapsuleColumns`): the links'
+        capsules, then the tip's on the last link."""
+        n = self.top.n_links
         bodies = [*range(1, n + 1), n]
-        zeros = MX.zeros(3, n)
-        a = ca.horzcat(zeros, self.tip_origin - ca.vertcat(0, 0, par["arm.tip_length"]))
+        a = ca.horzcat(MX.zeros(3, n), self.tip_origin - ca.vertcat(0, 0, par["arm.tip_length"]))
         b = ca.horzcat(ca.vertcat(MX.zeros(2, n), par["links.length"].T), self.tip_origin)
+        columns = ca.horzcat(*[self._obstacle_column(par, o) for o in range(self.top.n_obstacles)])
         platform = (self.rw[:, 0], self.pw[:, 0], self.w[:, 0], self.v[:, 0])
-        capsule = (self.rw[:, bodies], self.pw[:, bodies], self.w[:, bodies], self.v[:, bodies])
-        rows = {k: [] for k in ("distance", "point", "force", "normal", "energy")}
-        on_capsules, on_platform = MX.zeros(6, nc), MX.zeros(6, 1)
-        for o, (shape, frame) in enumerate(self.top.obstacles):
-            kernel = contact.pair_kernel(shape, frame).map(nc)
-            wrench, reaction, d, point, force, normal, energy = kernel(
-                *capsule, a, b, par["arm.radius"].T, self._obstacle_column(par, o), *platform
-            )
-            tip_deeper = d[nc - 1] < d[nc - 2]
-            kept = ca.horzcat(MX.ones(1, nc - 2), ca.logic_not(tip_deeper), tip_deeper)
-            kept6, kept3 = ca.repmat(kept, 6, 1), ca.repmat(kept, 3, 1)
-            on_capsules = on_capsules + wrench * kept6
-            on_platform = on_platform + ca.sum2(reaction * kept6)
-            for key, value in (
-                ("distance", d),
-                ("point", point),
-                ("force", force * kept3),
-                ("normal", normal * kept),
-                ("energy", energy * kept),
-            ):
-                rows[key].append(value)  # fmt: skip
-        wrenches = ca.horzcat(on_platform, on_capsules[:, :n]) + ca.horzcat(
+        return contact.CapsuleColumns(
+            self.rw[:, bodies], self.pw[:, bodies], self.w[:, bodies], self.v[:, bodies], a, b,
+            par["arm.radius"].T, columns, platform,
+        )  # fmt: skip
+
+    def _contact_wrenches(self, par: dict) -> MX:
+        """The contact wrench of every body (6 x bodies, as :attr:`wrenches`)."""
+        n = self.top.n_links
+        on_capsules, on_platform = contact.capsule_wrenches(
+            self.top.obstacles, self._capsule_columns(par)
+        )
+        return ca.horzcat(on_platform, on_capsules[:, :n]) + ca.horzcat(
             MX.zeros(6, n), on_capsules[:, n]
         )
-        return {"wrenches": wrenches, **{k: ca.vertcat(*v) for k, v in rows.items()}}
-
-    def _contact_outputs(self) -> dict[str, MX]:
-        """The contact output blocks (:data:`~ropearm.dynamics.outputs.OUTPUTS`)."""
-        c, no = self.contacts, self.top.n_obstacles
-        distances = ca.vec(c["distance"])
-        dmin, pair = contact.closest(distances, no)
-        body_min = c["distance"][0, :]
-        for o in range(1, no):
-            body_min = ca.fmin(body_min, c["distance"][o, :])
-        world = [o for o, (_shape, frame) in enumerate(self.top.obstacles) if frame == "world"]
-        force = sum((ca.sum2(c["force"][3 * o : 3 * o + 3, :]) for o in world), MX.zeros(3, 1))
-        moment = sum(
-            (ca.sum2(ca.cross(c["point"][3 * o : 3 * o + 3, :], c["force"][3 * o : 3 * o + 3, :]))
-             for o in world),
-            MX.zeros(3, 1),
-        )  # fmt: skip
-        normal = ca.vec(c["normal"])
-        return {
-            "clearance": distances,
-            "body_clearance": ca.vec(body_min),
-            "min_clearance": dmin,
-            "closest_pair": pair,
-            "contact_normal_force": normal,
-            "contact_force": ca.vec(c["force"]),
-            "contact_point": ca.vec(c["point"]),
-            "max_contact_force": ca.mmax(normal),
-            "contact_energy": ca.sum1(ca.sum2(c["energy"])),
-            "world_contact_force": force,
-            "world_contact_moment": moment,
-        }
 
     def _connecting_torques(self, par: dict, D: dict) -> tuple[MX, MX]:
         """Joint torques (N*m) and elastic energy (J) of the connecting ropes."""
@@ -534,7 +493,7 @@ class LoopedModel(SymbolicDynamics):
             "com": self.com,
         }
         if top.obstacles:
-            blocks.update(self._contact_outputs())
+            blocks.update(contact.contact_outputs(top.obstacles, self.contacts))
         check_expressions(blocks, "LoopedModel", top)
         parts = []
         for name, shape in self.y_layout.blocks:

@@ -1,0 +1,198 @@
+"""The unrolled expression graph of a topology with obstacles: :class:`ContactGraph`.
+
+The arm is :class:`~ropearm.dynamics.symbolic.SymbolicModel` as ever, one SX expression,
+except that its nodes' contact wrenches are an input (``contact_w``). Around it, in MX, the
+contacts are kernel calls mapped over the capsules (:mod:`.contact`), as in the looped
+graph: the exact kernel for the outputs and the analyses, the broad-phase one (a real
+branch in the C: a pair that cannot touch costs a bounding-sphere test) for the exported
+right-hand side and its Jacobian. So the generated code grows with the kinds of obstacle,
+not with links x obstacles, and an obstacle far from the arm costs next to nothing per step.
+
+It is a complete :class:`~ropearm.dynamics.interface.SymbolicDynamics` (MX expressions in
+MX symbols ``x``, ``u``, ``p``, ``d``; ``d`` packed as the arm's).
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+
+from . import contact
+from .chain import link_node
+from .exports import ARG_NAMES, exported_functions, saddle_point_accelerations
+from .interface import SymbolicDynamics
+from .layout import input_layout, output_layout, parameter_layout, state_layout
+from .outputs import check_expressions
+from .symbolic import SymbolicModel
+from .topology import Topology, constraint_matrix
+
+MX, SX = ca.MX, ca.SX
+
+#: the arm's expressions the graph evaluates with the contact wrenches fed in
+ARM_VALUES = (
+    "kinematic_rates",
+    "y",
+    "kinetic_energy",
+    "potential_energy",
+    "linear_momentum",
+    "angular_momentum",
+    "com",
+    "joint_forces",
+    "rope_wrenches",
+)
+
+
+class ContactGraph(SymbolicDynamics):
+    """Symbols, expressions and CasADi functions of one topology with obstacles, unrolled."""
+
+    def __init__(self, top: Topology) -> None:
+        if not top.obstacles:
+            raise ValueError("ContactGraph: the topology has no obstacles; use SymbolicModel")
+        self.top = top
+        self.arm = arm = SymbolicModel(top)
+        self.x_layout, self.u_layout = state_layout(top), input_layout(top)
+        self.p_layout, self.y_layout = parameter_layout(top), output_layout(top)
+        self.x, self.u = MX.sym("x", arm.x.numel()), MX.sym("u", arm.u.numel())
+        self.p, self.d = MX.sym("p", arm.p.numel()), MX.sym("d", arm.d.numel())
+        self.derived = ca.Function("ropearm_derived", [arm.p], [arm.d_expr], ["p"], ["d"])
+        self._columns = self._capsule_columns()
+        self.contacts = contact.capsule_pairs(top.obstacles, self._columns)
+        self.exact_w = exact_w = self._node_wrenches(*self._exact_wrenches())
+        self.ode_w = self._node_wrenches(*contact.capsule_wrenches(top.obstacles, self._columns))
+        values = self._arm_function(ARM_VALUES)(self.x, self.u, self.p, self.d, exact_w)
+        v = dict(zip(ARM_VALUES, values, strict=True))
+        blocks = contact.contact_outputs(top.obstacles, self.contacts)
+        check_expressions(
+            [*(n for n, _ in output_layout(top.without_obstacles()).blocks), *blocks],
+            "ContactGraph",
+            top,
+        )
+        self.y = ca.vertcat(v["y"], *[ca.vec(blocks[n]) for n in self._contact_block_names()])
+        self.kinematic_rates = v["kinematic_rates"]
+        self.kinetic_energy = v["kinetic_energy"]
+        self.potential_energy = v["potential_energy"] + blocks["contact_energy"]
+        for name in ("linear_momentum", "angular_momentum", "com", "joint_forces",
+                     "rope_wrenches"):  # fmt: skip
+            setattr(self, name, v[name])
+        self.xdot = self._xdot(exact_w)
+        self.qdd = self.xdot[top.nq :]
+
+    # ------------------------------------------------------------------ contacts
+    def _contact_block_names(self) -> list[str]:
+        arm = {n for n, _ in output_layout(self.top.without_obstacles()).blocks}
+        return [n for n, _ in self.y_layout.blocks if n not in arm]
+
+    def _capsule_columns(self) -> contact.CapsuleColumns:
+        """The kernels' inputs from the arm's kinematics (SX, one call)."""
+        bodies, ends, columns, pl = self.arm.contact_kinematics()(self.x, self.p, self.d)
+        return contact.CapsuleColumns(
+            bodies[0:9, :], bodies[9:12, :], bodies[12:15, :], bodies[15:18, :],
+            ends[0:3, :], ends[3:6, :], ends[6, :], columns,
+            (pl[0:9], pl[9:12], pl[12:15], pl[15:18]),
+        )  # fmt: skip
+
+    def _exact_wrenches(self) -> tuple[MX, MX]:
+        """The capsules' wrenches and the platform's reaction from the exact kernels."""
+        nc = self.top.n_capsules
+        on_capsules, on_platform = MX.zeros(6, nc), MX.zeros(6, 1)
+        for o, (shape, frame) in enumerate(self.top.obstacles):
+            wrench, reaction, d = contact.pair_kernel(shape, frame).map(nc)(
+                *self._columns.kernel_args(o)
+            )[:3]
+            kept = ca.repmat(contact.kept_pairs(d, nc), 6, 1)
+            on_capsules = on_capsules + wrench * kept
+            on_platform = on_platform + ca.sum2(reaction * kept)
+        return on_capsules, on_platform
+
+    def _node_wrenches(self, on_capsules: MX, on_platform: MX) -> MX:
+        """The capsules' wrenches and the platform's reaction as the arm's ``contact_w``
+        (6 per chain node: the platform, then cross and link nodes; zero on the crosses)."""
+        n, nodes = self.top.n_links, self.arm.chain.n_nodes
+        cols = [MX.zeros(6, 1) for _ in range(nodes)]
+        cols[0] = on_platform
+        for k in range(n):
+            cols[link_node(k + 1)] = on_capsules[:, k]
+        cols[self.arm.chain.last] = cols[self.arm.chain.last] + on_capsules[:, n]
+        return ca.vertcat(*cols)
+
+    # ------------------------------------------------------------------ the arm
+    def _arm_function(self, names, extra: list[SX] = ()) -> ca.Function:
+        """The arm's expressions ``names`` as a function of (x, u, p, d, contact_w, *extra)."""
+        arm = self.arm
+        exprs = [getattr(arm, n) for n in names]
+        return ca.Function(
+            "ropearm_arm", [arm.x, arm.u, arm.p, arm.d, arm.contact_w, *extra], exprs
+        )
+
+    def _xdot(self, w: MX) -> MX:
+        """dx/dt with the contact wrenches ``w`` (the node layout of ``contact_w``)."""
+        arm, top = self.arm, self.top
+        if top.formulation != "expansion":
+            core = ca.Function("ropearm_ode_core", [arm.x, arm.u, arm.p, arm.d, arm.contact_w],
+                               [arm.xdot])  # fmt: skip
+            return core(self.x, self.u, self.p, self.d, w)
+        parts = ca.Function(
+            "ropearm_expansion_parts",
+            [arm.x, arm.u, arm.p, arm.d, arm.contact_w],
+            [arm.mass_matrix_expr, arm.bias_expr, arm.kinematic_rates, arm.stab_rhs],
+        )
+        mass, bias, kin, gamma = parts(self.x, self.u, self.p, self.d, w)
+        acc = saddle_point_accelerations(mass, bias, constraint_matrix(top), gamma)
+        return ca.vertcat(kin, acc)
+
+    # ------------------------------------------------------------------ protocol
+    def mass_matrix(self) -> MX:
+        arm = self.arm
+        f = ca.Function("ropearm_mass_matrix", [arm.x, arm.p, arm.d], [arm.mass_matrix()])
+        return f(self.x, self.p, self.d)
+
+    def full_residual(self, acc: MX) -> MX:
+        """``M(q) a - b(x, u)`` in full coordinates, contact included (as
+        :meth:`SymbolicModel.full_residual`)."""
+        return self._residual(acc, full=True)
+
+    def inverse_dynamics_residual(self, acc: MX) -> MX:
+        """``M(q) a - b(x, u)`` in the formulation's coordinates, contact included."""
+        return self._residual(acc, full=False)
+
+    def _residual(self, acc: MX, full: bool) -> MX:
+        arm = self.arm
+        n = self.top.nv if not full else 6 + self.top.n_joints
+        a = SX.sym("acc", n)
+        expr = arm.full_residual(a) if full else arm.inverse_dynamics_residual(a)
+        f = ca.Function("ropearm_residual", [arm.x, arm.u, arm.p, arm.d, arm.contact_w, a],
+                        [expr])  # fmt: skip
+        return f(self.x, self.u, self.p, self.d, self.exact_w, acc)
+
+    def with_derived(self, expr: MX) -> MX:
+        """``expr`` with the derived parameters computed from p: a function of (x, u, p)."""
+        return ca.substitute(expr, self.d, self.derived(self.p))
+
+    def functions(self) -> dict[str, ca.Function]:
+        """The exported functions: the right-hand side behind the broad phase, its
+        Jacobian-vector product through the branches, the exact outputs."""
+        ode = ca.Function("ropearm_ode", [self.x, self.u, self.p, self.d],
+                          [self._xdot(self.ode_w)], ARG_NAMES, ["xdot"])  # fmt: skip
+        return exported_functions(self, self.derived, ode, jvp_of_ode=True)
+
+    def analysis_functions(self) -> dict[str, ca.Function]:
+        """Functions of (x, u, p) (the derived parameters computed inside), exact contact."""
+        exprs = {
+            "outputs": self.y,
+            "joint_forces": self.joint_forces,
+            "rope_wrenches": self.rope_wrenches,
+            "kinetic_energy": self.kinetic_energy,
+            "potential_energy": self.potential_energy,
+            "xdot": self.xdot,
+            "qdd": self.qdd,
+        }
+        inner = ca.Function("inner", [self.x, self.u, self.p, self.d], list(exprs.values()))
+        x, u, p = (MX.sym(n, s.shape) for n, s in zip("xup", (self.x, self.u, self.p),
+                                                      strict=True))  # fmt: skip
+        values = inner(x, u, p, self.derived(p))
+        return {
+            k: ca.Function(f"ropearm_{k}", [x, u, p], [v], ["x", "u", "p"], [k])
+            for k, v in zip(exprs, values, strict=True)
+        }
+
+
+__all__ = ["ContactGraph"]
