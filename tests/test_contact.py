@@ -394,6 +394,38 @@ def test_the_compiled_rhs_behind_its_broad_phase_equals_the_exact_graph(codegen)
         np.testing.assert_allclose(b, a, atol=1e-11 * max(1.0, np.max(np.abs(a))), rtol=0)
 
 
+def test_obstacles_out_of_contact_leave_the_exact_modes():
+    """The exact linearization (modal_analysis(exact=True), automatic differentiation of the
+    implemented dynamics) of the straight arm beside obstacles 5 mm clear of it is the arm's
+    alone, to round-off: a contact at a positive clearance has no force and no stiffness."""
+    from ropearm.modal import modal_analysis
+
+    alone = modal_analysis(ropearm.Model(preset("small")), exact=True)
+    ball = {**scene()[1], "position_m": [0.065, 0, 0.75]}  # 5 mm clear
+    bar = {**scene()[3], "position_m": [0, 0.06, 0.68]}  # 5 mm clear
+    beside = modal_analysis(ropearm.Model(described([ball, bar])), exact=True)
+    assert beside.is_equilibrium
+    np.testing.assert_allclose(beside.frequencies_hz, alone.frequencies_hz, rtol=1e-9, atol=1e-6)
+
+
+def test_the_automatic_step_resolves_a_stiff_contact():
+    """``auto_step`` is the arm's while the contact frequency at the reference force is
+    below the arm's highest mode, and shrinks by their ratio above it."""
+    from ropearm.modal import modal_analysis
+    from ropearm.stability import auto_step, contact_frequency_hz
+
+    alone = ropearm.Model(preset("small"))
+    f_arm = modal_analysis(alone).f_max_hz
+    soft = ropearm.Model(described([scene()[1]]))
+    assert contact_frequency_hz(soft.description) < f_arm
+    assert auto_step(soft) == auto_step(alone)
+    law = {"stiffness_n_per_m_n": 1e12}
+    stiff = ropearm.Model(described([{**scene()[1], "contact": law}]))
+    f_c = contact_frequency_hz(stiff.description)
+    assert f_c > f_arm
+    assert auto_step(stiff) == pytest.approx(auto_step(alone) * f_arm / f_c, rel=1e-9)
+
+
 def test_an_arm_alone_has_no_contact_parameters_outputs_or_digest():
     """Without obstacles the topology, layouts and model JSON are an arm's alone."""
     desc = preset("small")

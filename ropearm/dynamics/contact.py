@@ -24,9 +24,10 @@ the two is in contact (:func:`deeper_of`, :func:`kept_pairs`).
 Both graphs (:class:`~.contact_graph.ContactGraph` for the unrolled code,
 :class:`~.looped.model.LoopedModel`) map the kernels over the capsules, one call per
 obstacle (:func:`capsule_pairs`, :func:`capsule_wrenches`): :func:`pair_kernel` (every pair
-exactly: the outputs, the analyses) and :func:`switched_pair_kernel` (the exported
-right-hand side: a bounding-sphere test, :func:`broad_bound`, branches around the exact
-kernel, so that a pair that cannot touch costs a few flops). The work is O(capsules x
+exactly: the outputs, the analyses) and, for the exported right-hand side, the same behind
+two broad phases with real branches in the C (:func:`obstacle_wrench_kernel`: an obstacle
+every capsule's :func:`broad_bound` clears costs one branch, a pair whose bound is positive
+one more), so that what cannot touch costs a few flops. The work is O(capsules x
 obstacles), the generated code O(kinds of obstacle); the kernels are built once per shape
 and frame (cached: a CasADi function is immutable).
 
@@ -224,14 +225,27 @@ def deeper_of(first: PairContact, second: PairContact) -> tuple[PairContact, Pai
 
 def broad_bound(shape: str, a: SX, b: SX, r: SX, c: SX, rot: SX, size: SX) -> SX:
     """A lower bound (m) on the signed distance of the capsule ``[a, b]`` (world) of radius
-    ``r`` to an obstacle (local origin ``c``, rotation ``rot``, ``size``): exact for a
-    half-space; for the others the distance between bounding spheres (the segment's about
-    its midpoint, the obstacle's about its origin), O(1) and a few flops."""
+    ``r`` to an obstacle (local origin ``c``, rotation ``rot``, ``size``), a few flops:
+
+    * half-space: exact (the nearer end's height above the plane, less ``r``);
+    * sphere: exact (the segment's distance to the centre, less both radii);
+    * capsule: the distance between bounding spheres (the segment's about its midpoint, the
+      obstacle's about its origin);
+    * box: the distance between the box and the segment's bounding box in the box's frame
+      (the per-axis gaps of the two intervals; the segment lies in its bounding box), less
+      ``r``: tight for an arm beside a face, where the bounding sphere is not.
+    """
     if shape == "halfspace":
         n = rot[:, 2]
         return ca.fmin(ca.dot(a - c, n), ca.dot(b - c, n)) - r
-    bounding = {"sphere": size[0], "capsule": size[0] + size[1], "box": dist.norm(size)}[shape]
-    return dist.norm(0.5 * (a + b) - c) - 0.5 * dist.norm(b - a) - r - bounding
+    if shape == "sphere":
+        t = dist.closest_parameter_on_segment(c, a, b)
+        return dist.norm(dist.point_on(a, b, t) - c) - r - size[0]
+    if shape == "capsule":
+        return dist.norm(0.5 * (a + b) - c) - 0.5 * dist.norm(b - a) - r - size[0] - size[1]
+    x0, x1 = ca.mtimes(rot.T, a - c), ca.mtimes(rot.T, b - c)
+    gap = ca.fmax(0, ca.fmax(ca.fmin(x0, x1) - size, -size - ca.fmax(x0, x1)))
+    return dist.norm(gap) - r
 
 
 def _kernel_inputs() -> tuple[list[SX], BodyMotion, SX, SX, SX, SX, BodyMotion]:
@@ -247,38 +261,37 @@ def _kernel_inputs() -> tuple[list[SX], BodyMotion, SX, SX, SX, SX, BodyMotion]:
 
 
 @functools.cache
-def switched_pair_kernel(shape: str, frame: str) -> ca.Function:
-    """The right-hand side's kernel of one pair: the arm body's wrench, the platform's
-    reaction (as :func:`pair_kernel`) and a distance, behind a broad phase
-    (:func:`broad_bound`) that is a real branch in the generated C. Where the bound is
-    positive the pair cannot touch: the wrenches are zero (as the law gives them there) and
-    the distance is the bound; else the exact kernel runs and the distance is exact. So
-    ``distance < 0`` exactly when the pair penetrates, which is all the merge of the last
-    link's and the tip's pairs (:func:`deeper_of`) needs."""
+def bound_kernel(shape: str, frame: str) -> ca.Function:
+    """:func:`broad_bound` of one pair as a function of the kernel inputs (those of
+    :func:`pair_kernel`)."""
     args, body, a, b, r, col, platform = _kernel_inputs()
     obstacle = obstacle_of_column(col)
     c, rot = obstacle_in_world(frame, obstacle["position"], obstacle["rotation"], platform)
     aw, bw = body.pos + ca.mtimes(body.rot, a), body.pos + ca.mtimes(body.rot, b)
     bound = broad_bound(shape, aw, bw, r, c, rot, obstacle["size"])
-    exact = pair_kernel(shape, frame)
-    wrench, reaction, distance = exact(*args)[:3]
+    return ca.Function(f"ropearm_k_contact_bound_{shape}_{frame}", args, [bound])
+
+
+@functools.cache
+def flagged_pair_kernel(shape: str, frame: str) -> ca.Function:
+    """The right-hand side's kernel of one pair: ``(bound, inputs of pair_kernel) -> (the
+    arm body's wrench, the platform's reaction, a distance)``, a real branch in the
+    generated C on the pair's :func:`broad_bound`: where it is positive the pair cannot
+    touch, the wrenches are zero (as the law gives them there) and the distance is the bound;
+    else the exact kernel runs and the distance is exact. So ``distance < 0`` exactly when
+    the pair penetrates, which is all the merge of the last link's and the tip's pairs
+    (:func:`deeper_of`) needs."""
+    args = _kernel_inputs()[0]
+    wrench, reaction, distance = pair_kernel(shape, frame)(*args)[:3]
     tag = f"{shape}_{frame}"
-    near = ca.Function(f"ropearm_k_contact_near_{tag}", args, [wrench, reaction, distance])
-    far = _far_kernel(tag, args)
-    check = ca.Function(f"ropearm_k_contact_bound_{tag}", args, [bound])
+    bound = SX.sym("bound")
+    near = ca.Function(f"ropearm_k_contact_near_{tag}", [bound, *args],
+                       [wrench, reaction, distance])  # fmt: skip
+    far = ca.Function(f"ropearm_k_contact_far_{tag}", [bound, *args],
+                      [SX.zeros(6, 1), SX.zeros(6, 1), bound])  # fmt: skip
     branch = ca.Function.if_else(f"ropearm_k_contact_branch_{tag}", far, near)
-    mx = [ca.MX.sym(check.name_in(i), s.sparsity()) for i, s in enumerate(args)]
-    gap = check(*mx)
-    outs = branch(gap > 0, *mx)
-    distance_out = ca.if_else(gap > 0, gap, outs[2])
-    return ca.Function(f"ropearm_k_contact_rhs_{tag}", mx, [outs[0], outs[1], distance_out])
-
-
-def _far_kernel(tag: str, args: list[SX]) -> ca.Function:
-    """The far branch: zero wrenches (its distance output is replaced by the bound)."""
-    return ca.Function(
-        f"ropearm_k_contact_far_{tag}", args, [SX.zeros(6, 1), SX.zeros(6, 1), SX.zeros(1, 1)]
-    )
+    mx = [ca.MX.sym(f"i{i}", s.sparsity()) for i, s in enumerate([bound, *args])]
+    return ca.Function(f"ropearm_k_contact_rhs_{tag}", mx, branch(mx[0] > 0, *mx))
 
 
 # --- assembly over the capsules (MX; both graphs) -----------------------------------------
@@ -312,18 +325,50 @@ def kept_pairs(distance, n_capsules: int):
     return ca.horzcat(ca.MX.ones(1, n_capsules - 2), ca.logic_not(tip_deeper), tip_deeper)
 
 
-def capsule_wrenches(obstacles: tuple, cols: CapsuleColumns) -> tuple[ca.MX, ca.MX]:
+@functools.cache
+def obstacle_wrench_kernel(shape: str, frame: str, n_capsules: int) -> ca.Function:
+    """One obstacle's contact with every capsule: ``(apart, bounds 1 x capsules, inputs of
+    pair_kernel with one column per capsule) -> (wrenches on the capsules' bodies 6 x
+    capsules, the platform's reaction 6)``, behind two broad phases with real branches in
+    the C: with ``apart`` true (every capsule's :func:`broad_bound` positive, the usual case)
+    the obstacle costs one branch; else every pair runs :func:`flagged_pair_kernel` on its
+    bound. The last link's and the tip's pairs are merged (:func:`kept_pairs`)."""
+    sym = _kernel_inputs()[0]
+    args = [ca.MX.sym(f"i{i}", s.size1(), n_capsules if i < 7 else s.size2())
+            for i, s in enumerate(sym)]  # fmt: skip
+    bounds = ca.MX.sym("bounds", 1, n_capsules)
+    wrench, reaction, d = flagged_pair_kernel(shape, frame).map(n_capsules)(bounds, *args)
+    kept = ca.repmat(kept_pairs(d, n_capsules), 6, 1)
+    tag = f"{shape}_{frame}_{n_capsules}"
+    near = ca.Function(f"ropearm_contact_near_{tag}", [bounds, *args],
+                       [wrench * kept, ca.sum2(reaction * kept)])  # fmt: skip
+    far = ca.Function(f"ropearm_contact_far_{tag}", [bounds, *args],
+                      [ca.MX.zeros(6, n_capsules), ca.MX.zeros(6, 1)])  # fmt: skip
+    return ca.Function.if_else(f"ropearm_contact_obstacle_{tag}", far, near)
+
+
+def capsule_bounds(obstacles: tuple, cols: CapsuleColumns) -> ca.MX:
+    """:func:`broad_bound` of every pair (one row per obstacle, one column per capsule) by
+    :func:`bound_kernel` mapped over the capsules."""
+    nc = cols.rot.shape[1]
+    return ca.vertcat(*[bound_kernel(shape, frame).map(nc)(*cols.kernel_args(o))
+                        for o, (shape, frame) in enumerate(obstacles)])  # fmt: skip
+
+
+def capsule_wrenches(obstacles: tuple, cols: CapsuleColumns, bounds: ca.MX) -> tuple[ca.MX, ca.MX]:
     """The contact wrench on every capsule's body (6 x capsules: moment about the body
-    origin, force; body coordinates) and the platform's reaction (6), by the broad-phase
-    kernels (:func:`switched_pair_kernel`) mapped over the capsules, once per obstacle
-    (``obstacles``: the topology's ``(shape, frame)``)."""
+    origin, force; body coordinates) and the platform's reaction (6): one
+    :func:`obstacle_wrench_kernel` per obstacle (``obstacles``: the topology's ``(shape,
+    frame)``; ``bounds``: every pair's :func:`broad_bound`, one row per obstacle)."""
     nc = cols.rot.shape[1]
     on_capsules, on_platform = ca.MX.zeros(6, nc), ca.MX.zeros(6, 1)
     for o, (shape, frame) in enumerate(obstacles):
-        wrench, reaction, d = switched_pair_kernel(shape, frame).map(nc)(*cols.kernel_args(o))
-        kept = ca.repmat(kept_pairs(d, nc), 6, 1)
-        on_capsules = on_capsules + wrench * kept
-        on_platform = on_platform + ca.sum2(reaction * kept)
+        apart = ca.mmin(bounds[o, :]) > 0
+        wrench, reaction = obstacle_wrench_kernel(shape, frame, nc)(
+            apart, bounds[o, :], *cols.kernel_args(o)
+        )
+        on_capsules = on_capsules + wrench
+        on_platform = on_platform + reaction
     return on_capsules, on_platform
 
 
@@ -395,19 +440,22 @@ __all__ = [
     "BodyMotion",
     "CapsuleColumns",
     "PairContact",
+    "bound_kernel",
     "broad_bound",
+    "capsule_bounds",
     "capsule_pairs",
     "capsule_wrenches",
     "closest",
     "contact_law",
     "contact_outputs",
     "deeper_of",
+    "flagged_pair_kernel",
     "friction_gain",
     "kept_pairs",
     "obstacle_in_world",
+    "obstacle_wrench_kernel",
     "pair_contact",
     "pair_kernel",
     "positive_power",
     "proximity",
-    "switched_pair_kernel",
 ]

@@ -17,7 +17,6 @@ from __future__ import annotations
 import casadi as ca
 
 from . import contact
-from .chain import link_node
 from .exports import ARG_NAMES, exported_functions, saddle_point_accelerations
 from .interface import SymbolicDynamics
 from .layout import input_layout, output_layout, parameter_layout, state_layout
@@ -57,8 +56,10 @@ class ContactGraph(SymbolicDynamics):
         self._columns = self._capsule_columns()
         self.contacts = contact.capsule_pairs(top.obstacles, self._columns)
         self.exact_w = exact_w = self._node_wrenches(*self._exact_wrenches())
-        self.ode_w = self._node_wrenches(*contact.capsule_wrenches(top.obstacles, self._columns))
-        values = self._arm_function(ARM_VALUES)(self.x, self.u, self.p, self.d, exact_w)
+        self.ode_w = self._node_wrenches(
+            *contact.capsule_wrenches(top.obstacles, self._columns, self._bounds)
+        )
+        values = self._arm_function(ARM_VALUES)(*self._arm_args(exact_w))
         v = dict(zip(ARM_VALUES, values, strict=True))
         blocks = contact.contact_outputs(top.obstacles, self.contacts)
         check_expressions(
@@ -83,7 +84,9 @@ class ContactGraph(SymbolicDynamics):
 
     def _capsule_columns(self) -> contact.CapsuleColumns:
         """The kernels' inputs from the arm's kinematics (SX, one call)."""
-        bodies, ends, columns, pl = self.arm.contact_kinematics()(self.x, self.p, self.d)
+        bodies, ends, columns, pl, self._bounds = self.arm.contact_kinematics()(
+            self.x, self.p, self.d
+        )
         return contact.CapsuleColumns(
             bodies[0:9, :], bodies[9:12, :], bodies[12:15, :], bodies[15:18, :],
             ends[0:3, :], ends[3:6, :], ends[6, :], columns,
@@ -104,38 +107,40 @@ class ContactGraph(SymbolicDynamics):
         return on_capsules, on_platform
 
     def _node_wrenches(self, on_capsules: MX, on_platform: MX) -> MX:
-        """The capsules' wrenches and the platform's reaction as the arm's ``contact_w``
-        (6 per chain node: the platform, then cross and link nodes; zero on the crosses)."""
-        n, nodes = self.top.n_links, self.arm.chain.n_nodes
-        cols = [MX.zeros(6, 1) for _ in range(nodes)]
-        cols[0] = on_platform
-        for k in range(n):
-            cols[link_node(k + 1)] = on_capsules[:, k]
-        cols[self.arm.chain.last] = cols[self.arm.chain.last] + on_capsules[:, n]
-        return ca.vertcat(*cols)
+        """The capsules' wrenches and the platform's reaction as the arm's ``contact_w`` (6
+        per body: the platform, then every link; the tip's capsule is on the last link)."""
+        n = self.top.n_links
+        last = on_capsules[:, n - 1] + on_capsules[:, n]
+        return ca.vertcat(on_platform, ca.vec(on_capsules[:, : n - 1]), last)
 
     # ------------------------------------------------------------------ the arm
     def _arm_function(self, names, extra: list[SX] = ()) -> ca.Function:
         """The arm's expressions ``names`` as a function of (x, u, p, d, contact_w, *extra)."""
         arm = self.arm
         exprs = [getattr(arm, n) for n in names]
-        return ca.Function(
-            "ropearm_arm", [arm.x, arm.u, arm.p, arm.d, arm.contact_w, *extra], exprs
-        )
+        return ca.Function("ropearm_arm", [*self._arm_inputs(), *extra], exprs)
+
+    def _arm_inputs(self) -> list[SX]:
+        """The arm's symbols: (x, u, p, d, contact wrenches)."""
+        arm = self.arm
+        return [arm.x, arm.u, arm.p, arm.d, arm.contact_w]
+
+    def _arm_args(self, w: MX) -> list[MX]:
+        """The values of :meth:`_arm_inputs` with the contact wrenches ``w``."""
+        return [self.x, self.u, self.p, self.d, w]
 
     def _xdot(self, w: MX) -> MX:
         """dx/dt with the contact wrenches ``w`` (the node layout of ``contact_w``)."""
         arm, top = self.arm, self.top
         if top.formulation != "expansion":
-            core = ca.Function("ropearm_ode_core", [arm.x, arm.u, arm.p, arm.d, arm.contact_w],
-                               [arm.xdot])  # fmt: skip
-            return core(self.x, self.u, self.p, self.d, w)
+            core = ca.Function("ropearm_ode_core", self._arm_inputs(), [arm.xdot])
+            return core(*self._arm_args(w))
         parts = ca.Function(
             "ropearm_expansion_parts",
-            [arm.x, arm.u, arm.p, arm.d, arm.contact_w],
+            self._arm_inputs(),
             [arm.mass_matrix_expr, arm.bias_expr, arm.kinematic_rates, arm.stab_rhs],
         )
-        mass, bias, kin, gamma = parts(self.x, self.u, self.p, self.d, w)
+        mass, bias, kin, gamma = parts(*self._arm_args(w))
         acc = saddle_point_accelerations(mass, bias, constraint_matrix(top), gamma)
         return ca.vertcat(kin, acc)
 
@@ -159,9 +164,8 @@ class ContactGraph(SymbolicDynamics):
         n = self.top.nv if not full else 6 + self.top.n_joints
         a = SX.sym("acc", n)
         expr = arm.full_residual(a) if full else arm.inverse_dynamics_residual(a)
-        f = ca.Function("ropearm_residual", [arm.x, arm.u, arm.p, arm.d, arm.contact_w, a],
-                        [expr])  # fmt: skip
-        return f(self.x, self.u, self.p, self.d, self.exact_w, acc)
+        f = ca.Function("ropearm_residual", [*self._arm_inputs(), a], [expr])
+        return f(*self._arm_args(self.exact_w), acc)
 
     def with_derived(self, expr: MX) -> MX:
         """``expr`` with the derived parameters computed from p: a function of (x, u, p)."""

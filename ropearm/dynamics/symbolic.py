@@ -262,20 +262,21 @@ class SymbolicModel(SymbolicDynamics):
         return [*out, (chain.last, tip_start, chain.tip_origin, par["arm.radius"][n])]
 
     def _contact_inputs(self, par: dict, wrenches: BodyWrenches) -> None:
-        """With obstacles: the contact wrench of every node as a symbol (``contact_w``, 6 per
-        node: moment about the node origin, force; node coordinates) added to the applied
-        wrenches. The contacts themselves are kernel calls of the graph around this one
-        (:class:`~ropearm.dynamics.contact_graph.ContactGraph`), which feeds them in."""
+        """With obstacles: the contact wrench of the platform and of every link as a symbol
+        (``contact_w``, 6 per body in body order: moment about the body origin, force; body
+        coordinates; the massless crosses get none, so the recursion keeps their structural
+        zeros) added to the applied wrenches. The contacts themselves are kernel calls of the
+        graph around this one (:class:`~ropearm.dynamics.contact_graph.ContactGraph`),
+        which feeds them in."""
         self.contact_w = None
         self.capsules = self._capsules(par) if self.top.obstacles else []
         if not self.top.obstacles:
             return
-        nodes = self.chain.n_nodes
-        self.contact_w = SX.sym("contact_wrench", 6 * nodes)
-        wrenches.add(
-            [self.contact_w[6 * i : 6 * i + 3] for i in range(nodes)],
-            [self.contact_w[6 * i + 3 : 6 * i + 6] for i in range(nodes)],
-        )
+        bodies = diag.body_nodes(self.chain)
+        self.contact_w = SX.sym("contact_wrench", 6 * len(bodies))
+        for k, node in enumerate(bodies):
+            wrenches.n[node] += self.contact_w[6 * k : 6 * k + 3]
+            wrenches.f[node] += self.contact_w[6 * k + 3 : 6 * k + 6]
 
     def _connecting_torques(self, par: dict) -> tuple[list, SX]:
         """Joint torques (N*m) and elastic energy (J) of the connecting ropes: torsion springs
@@ -402,9 +403,20 @@ class SymbolicModel(SymbolicDynamics):
     def contact_kinematics(self) -> ca.Function:
         """``(x, p, d) ->`` the inputs of the contact kernels: every capsule's body motion
         (18 x capsules: rotation column major, origin, twist), axis ends and radius (7 x
-        capsules), every obstacle's :data:`~.contact.OBSTACLE_COLUMN` and the platform's
-        motion (18)."""
+        capsules), every obstacle's :data:`~.contact.OBSTACLE_COLUMN`, the platform's
+        motion (18) and every pair's :func:`~.contact.broad_bound` (obstacles x capsules;
+        inline, no call per pair)."""
         cs, par = self.chain_state, self._params()
+        platform = contact.BodyMotion(cs.rw[0], cs.pw[0], cs.w[0], cs.v[0])
+        ends_w = [(cs.pw[node] + ca.mtimes(cs.rw[node], a), cs.pw[node] + ca.mtimes(cs.rw[node], b))
+                  for node, a, b, _r in self.capsules]  # fmt: skip
+        bounds = SX.zeros(self.top.n_obstacles, len(self.capsules))
+        for o, ((shape, frame), ob) in enumerate(zip(self.top.obstacles, par["obstacles"],
+                                                     strict=True)):  # fmt: skip
+            c, rot = contact.obstacle_in_world(frame, ob["position"], ob["rotation"], platform)
+            for k, ((aw, bw), (_node, _a, _b, r)) in enumerate(zip(ends_w, self.capsules,
+                                                                   strict=True)):  # fmt: skip
+                bounds[o, k] = contact.broad_bound(shape, aw, bw, r, c, rot, ob["size"])
 
         def motion(i: int) -> SX:
             return ca.vertcat(ca.reshape(cs.rw[i], 9, 1), cs.pw[i], cs.w[i], cs.v[i])
@@ -419,7 +431,7 @@ class SymbolicModel(SymbolicDynamics):
         return ca.Function(
             "ropearm_contact_kinematics",
             [self.x, self.p, self.d],
-            [bodies, ends, columns, motion(0)],
+            [bodies, ends, columns, motion(0), bounds],
         )
 
     def _expansion_ode(self) -> ca.Function:

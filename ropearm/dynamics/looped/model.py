@@ -287,9 +287,10 @@ class LoopedModel(SymbolicDynamics):
 
     def _contact_wrenches(self, par: dict) -> MX:
         """The contact wrench of every body (6 x bodies, as :attr:`wrenches`)."""
-        n = self.top.n_links
+        n, obstacles = self.top.n_links, self.top.obstacles
+        cols = self._capsule_columns(par)
         on_capsules, on_platform = contact.capsule_wrenches(
-            self.top.obstacles, self._capsule_columns(par)
+            obstacles, cols, contact.capsule_bounds(obstacles, cols)
         )
         return ca.horzcat(on_platform, on_capsules[:, :n]) + ca.horzcat(
             MX.zeros(6, n), on_capsules[:, n]
