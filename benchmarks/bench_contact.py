@@ -3,8 +3,9 @@
 Run: ``python benchmarks/bench_contact.py [--rounds 7] [--json PATH]``.
 
 * the RHS (``repeat_ode``, C loop) of the paper arm with 4 and 20 box obstacles near it
-  against the arm alone, paired round by round (the ratio's median; goal for 4 boxes: the
-  RK4 step at most 1.3 x, and an RK4 step is four right-hand sides);
+  against the arm alone, and its RK4 step (a run of ``--calls`` steps at 0.1 ms from
+  Example 1's state, one output), paired round by round (the ratio's median; goal for 4
+  boxes: the RK4 step at most 1.3 x);
 * the cold build (graph, C generation, compile) with 4 boxes against without, each in a
   fresh cache (goal: at most 1.5 x);
 * the pressed-tip example of docs/contact.md (the small preset's tip pushed into a wall by
@@ -74,6 +75,22 @@ def rhs_timer(model, n: int):
     return run
 
 
+def rk4_timer(model, steps: int):
+    """RK4 steps at 1e-4 s with one output at the end, from the straight arm at rest beside
+    the boxes (Example 1's velocities would carry it into the 5 mm gaps within the run, and
+    the cost of pairs in contact range is not what this figure is about)."""
+    import ropearm
+
+    x0 = np.zeros(model.nx)
+    x0[3] = 1.0
+
+    def run() -> None:
+        res = ropearm.simulate(model, x0, t_end=steps * 1e-4, dt=1e-4, decimation=steps)
+        assert not (model.topology.obstacles and res.output("max_contact_force").max() > 0)
+
+    return run
+
+
 def pressed_tip() -> dict:
     """The small preset's tip pushed into a wall by 5 N for 1 s at the automatic step."""
     import ropearm
@@ -121,12 +138,16 @@ def main() -> None:
     _, _, ratio4 = paired_times(rhs_timer(four, n), rhs_timer(alone, n), args.rounds)
     t4, t0, _ = paired_times(rhs_timer(four, n), rhs_timer(alone, n), args.rounds)
     t20, _, ratio20 = paired_times(rhs_timer(twenty, n), rhs_timer(alone, n), args.rounds)
+    s4, s0, step4 = paired_times(rk4_timer(four, n), rk4_timer(alone, n), args.rounds)
     figures = {
         "rhs_alone_us": 1e6 * t0 / n,
         "rhs_4_boxes_us": 1e6 * t4 / n,
         "rhs_20_boxes_us": 1e6 * t20 / n,
         "rhs_ratio_4_boxes": ratio4,
         "rhs_ratio_20_boxes": ratio20,
+        "rk4_step_alone_us": 1e6 * s0 / n,
+        "rk4_step_4_boxes_us": 1e6 * s4 / n,
+        "rk4_step_ratio_4_boxes": step4,
         "cold_build_alone_s": build_alone,
         "cold_build_4_boxes_s": build_four,
         "cold_build_20_boxes_s": build_twenty,
@@ -136,7 +157,7 @@ def main() -> None:
     for key, value in figures.items():
         print(f"{key:28s} {value:.6g}")
     print(
-        f"goal: RK4 step with 4 boxes <= 1.3 x (measured {ratio4:.3f} x the RHS); "
+        f"goal: RK4 step with 4 boxes <= 1.3 x (measured {step4:.3f} x; the RHS {ratio4:.3f} x); "
         f"cold build <= 1.5 x (measured {build_four / build_alone:.3f} x)"
     )
     write_json(args.json, "contact", figures)

@@ -223,6 +223,18 @@ def deeper_of(first: PairContact, second: PairContact) -> tuple[PairContact, Pai
 # --- the right-hand side's kernel: a broad phase with a real branch ----------------------
 
 
+def select_max(x, y):
+    """``max(x, y)`` (elementwise) as a comparison and selects: the generated C inlines it,
+    where ``fmax`` is a call into libm (NaN rules), which the right-hand side's broad phase
+    would make a thousand times per evaluation."""
+    return ca.if_else(x > y, x, y)
+
+
+def select_min(x, y):
+    """``min(x, y)`` (elementwise), as :func:`select_max`."""
+    return ca.if_else(x < y, x, y)
+
+
 def broad_bound(shape: str, a: SX, b: SX, r: SX, c: SX, rot: SX, size: SX) -> SX:
     """A lower bound (m) on the signed distance of the capsule ``[a, b]`` (world) of radius
     ``r`` to an obstacle (local origin ``c``, rotation ``rot``, ``size``), a few flops:
@@ -237,15 +249,61 @@ def broad_bound(shape: str, a: SX, b: SX, r: SX, c: SX, rot: SX, size: SX) -> SX
     """
     if shape == "halfspace":
         n = rot[:, 2]
-        return ca.fmin(ca.dot(a - c, n), ca.dot(b - c, n)) - r
+        return select_min(ca.dot(a - c, n), ca.dot(b - c, n)) - r
     if shape == "sphere":
         t = dist.closest_parameter_on_segment(c, a, b)
         return dist.norm(dist.point_on(a, b, t) - c) - r - size[0]
     if shape == "capsule":
         return dist.norm(0.5 * (a + b) - c) - 0.5 * dist.norm(b - a) - r - size[0] - size[1]
     x0, x1 = ca.mtimes(rot.T, a - c), ca.mtimes(rot.T, b - c)
-    gap = ca.fmax(0, ca.fmax(ca.fmin(x0, x1) - size, -size - ca.fmax(x0, x1)))
+    gap = select_max(0, select_max(select_min(x0, x1) - size, -size - select_max(x0, x1)))
     return dist.norm(gap) - r
+
+
+def capsule_margins_at(
+    shape: str, points: list[SX], capsules: list[tuple[int, int, SX]], c: SX, rot: SX, size: SX
+) -> list[SX]:
+    """For every capsule ``(i, j, r)`` (its axis from ``points[i]`` to ``points[j]``, world;
+    radius ``r``) a number that is positive only when it cannot touch the obstacle (local
+    origin ``c``, rotation ``rot``, ``size``), at a few flops per capsule: the points are
+    transformed into the obstacle's frame once (neighbouring links share their joint's), and
+    the comparisons are selects (inlined), not ``fmax`` calls. Its sign is all it carries:
+
+    * half-space: the lower end's height above the plane less ``r`` (m, exact);
+    * sphere: the squared distance of the axis to the centre less ``(R + r)^2`` (exact sign);
+    * capsule: the squared distance of the bounding spheres' centres less the squared sum of
+      their radii;
+    * box: the squared distance between the box and the axis' bounding box in the box's
+      frame less ``r^2`` (the axis lies in its bounding box).
+    """
+    if shape == "halfspace":
+        n = rot[:, 2]
+        heights = [ca.dot(p - c, n) for p in points]
+        return [select_min(heights[i], heights[j]) - r for i, j, r in capsules]
+    if shape == "sphere":
+        out = []
+        for i, j, r in capsules:
+            t = dist.closest_parameter_on_segment(c, points[i], points[j])
+            gap = dist.point_on(points[i], points[j], t) - c
+            out.append(ca.dot(gap, gap) - (size[0] + r) ** 2)
+        return out
+    if shape == "capsule":
+        out = []
+        for i, j, r in capsules:
+            mid, axis = 0.5 * (points[i] + points[j]), points[j] - points[i]
+            gap = mid - c
+            reach = size[0] + size[1] + r + 0.5 * dist.norm(axis)
+            out.append(ca.dot(gap, gap) - reach * reach)
+        return out
+    local = [ca.mtimes(rot.T, p - c) for p in points]
+    out = []
+    for i, j, r in capsules:
+        # per axis: the interval's half sum and half width, the gap max(q, 0) = (q + |q|) / 2
+        # (exact: q or 0), no select
+        q = 0.5 * (ca.fabs(local[i] + local[j]) - ca.fabs(local[i] - local[j])) - size
+        gap = 0.5 * (q + ca.fabs(q))
+        out.append(ca.dot(gap, gap) - r * r)
+    return out
 
 
 def _kernel_inputs() -> tuple[list[SX], BodyMotion, SX, SX, SX, SX, BodyMotion]:
@@ -443,6 +501,7 @@ __all__ = [
     "bound_kernel",
     "broad_bound",
     "capsule_bounds",
+    "capsule_margins_at",
     "capsule_pairs",
     "capsule_wrenches",
     "closest",

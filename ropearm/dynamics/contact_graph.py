@@ -56,9 +56,7 @@ class ContactGraph(SymbolicDynamics):
         self._columns = self._capsule_columns()
         self.contacts = contact.capsule_pairs(top.obstacles, self._columns)
         self.exact_w = exact_w = self._node_wrenches(*self._exact_wrenches())
-        self.ode_w = self._node_wrenches(
-            *contact.capsule_wrenches(top.obstacles, self._columns, self._bounds)
-        )
+        self.ode_w = self._ode_wrenches()
         values = self._arm_function(ARM_VALUES)(*self._arm_args(exact_w))
         v = dict(zip(ARM_VALUES, values, strict=True))
         blocks = contact.contact_outputs(top.obstacles, self.contacts)
@@ -84,14 +82,34 @@ class ContactGraph(SymbolicDynamics):
 
     def _capsule_columns(self) -> contact.CapsuleColumns:
         """The kernels' inputs from the arm's kinematics (SX, one call)."""
-        bodies, ends, columns, pl, self._bounds = self.arm.contact_kinematics()(
-            self.x, self.p, self.d
-        )
+        bodies, ends, columns, pl = self.arm.contact_kinematics()(self.x, self.p, self.d)
         return contact.CapsuleColumns(
             bodies[0:9, :], bodies[9:12, :], bodies[12:15, :], bodies[15:18, :],
             ends[0:3, :], ends[3:6, :], ends[6, :], columns,
             (pl[0:9], pl[9:12], pl[12:15], pl[15:18]),
         )  # fmt: skip
+
+    def _ode_wrenches(self) -> MX:
+        """The contact wrenches of the exported right-hand side: one branch in the C on every
+        pair's margin (:meth:`SymbolicModel.contact_margins`, inline from the poses): when
+        every pair clears, the usual case, they are zero at once; else the kinematics and
+        :func:`~.contact.capsule_wrenches` (a branch per obstacle, then per pair) run."""
+        arm = self.arm
+        x, p, d = (MX.sym(n, s.sparsity()) for n, s in zip("xpd", (arm.x, arm.p, arm.d),
+                                                           strict=True))  # fmt: skip
+        margins = MX.sym("margins", self.top.n_obstacles, self.top.n_capsules)
+        bodies, ends, columns, pl = arm.contact_kinematics()(x, p, d)
+        cols = contact.CapsuleColumns(
+            bodies[0:9, :], bodies[9:12, :], bodies[12:15, :], bodies[15:18, :],
+            ends[0:3, :], ends[3:6, :], ends[6, :], columns,
+            (pl[0:9], pl[9:12], pl[12:15], pl[15:18]),
+        )  # fmt: skip
+        w = self._node_wrenches(*contact.capsule_wrenches(self.top.obstacles, cols, margins))
+        near = ca.Function("ropearm_contact_near", [x, p, d, margins], [w])
+        far = ca.Function("ropearm_contact_far", [x, p, d, margins], [MX.zeros(w.shape)])
+        branch = ca.Function.if_else("ropearm_contact", far, near)
+        m = arm.contact_margins()(self.x, self.p, self.d)
+        return branch(ca.mmin(m) > 0, self.x, self.p, self.d, m)
 
     def _exact_wrenches(self) -> tuple[MX, MX]:
         """The capsules' wrenches and the platform's reaction from the exact kernels."""

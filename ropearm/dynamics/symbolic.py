@@ -400,23 +400,24 @@ class SymbolicModel(SymbolicDynamics):
         return ca.vertcat(*parts)
 
     # ------------------------------------------------------------------ functions
+    def _capsule_points(self, cs: ChainState) -> tuple[list[SX], list[tuple[int, int, SX]]]:
+        """The capsules' axis ends in the world once each: the joint centres (link k's axis
+        runs from its own origin to link k + 1's), the last link's end and the tip capsule's
+        two ends; and every capsule as (start index, end index, radius)."""
+        n, last = self.top.n_links, self.chain.last
+        points = [cs.pw[link_node(k + 1)] for k in range(n)]
+        points.append(cs.pw[last] + ca.mtimes(cs.rw[last], self.capsules[n - 1][2]))
+        _node, tip_a, tip_b, tip_r = self.capsules[n]
+        points += [cs.pw[last] + ca.mtimes(cs.rw[last], e) for e in (tip_a, tip_b)]
+        pairs = [(k, k + 1, self.capsules[k][3]) for k in range(n)]
+        return points, [*pairs, (n + 1, n + 2, tip_r)]
+
     def contact_kinematics(self) -> ca.Function:
         """``(x, p, d) ->`` the inputs of the contact kernels: every capsule's body motion
         (18 x capsules: rotation column major, origin, twist), axis ends and radius (7 x
-        capsules), every obstacle's :data:`~.contact.OBSTACLE_COLUMN`, the platform's
-        motion (18) and every pair's :func:`~.contact.broad_bound` (obstacles x capsules;
-        inline, no call per pair)."""
+        capsules), every obstacle's :data:`~.contact.OBSTACLE_COLUMN` and the platform's
+        motion (18)."""
         cs, par = self.chain_state, self._params()
-        platform = contact.BodyMotion(cs.rw[0], cs.pw[0], cs.w[0], cs.v[0])
-        ends_w = [(cs.pw[node] + ca.mtimes(cs.rw[node], a), cs.pw[node] + ca.mtimes(cs.rw[node], b))
-                  for node, a, b, _r in self.capsules]  # fmt: skip
-        bounds = SX.zeros(self.top.n_obstacles, len(self.capsules))
-        for o, ((shape, frame), ob) in enumerate(zip(self.top.obstacles, par["obstacles"],
-                                                     strict=True)):  # fmt: skip
-            c, rot = contact.obstacle_in_world(frame, ob["position"], ob["rotation"], platform)
-            for k, ((aw, bw), (_node, _a, _b, r)) in enumerate(zip(ends_w, self.capsules,
-                                                                   strict=True)):  # fmt: skip
-                bounds[o, k] = contact.broad_bound(shape, aw, bw, r, c, rot, ob["size"])
 
         def motion(i: int) -> SX:
             return ca.vertcat(ca.reshape(cs.rw[i], 9, 1), cs.pw[i], cs.w[i], cs.v[i])
@@ -429,10 +430,24 @@ class SymbolicModel(SymbolicDynamics):
             for o in par["obstacles"]
         ])  # fmt: skip
         return ca.Function(
-            "ropearm_contact_kinematics",
-            [self.x, self.p, self.d],
-            [bodies, ends, columns, motion(0), bounds],
-        )
+            "ropearm_contact_kinematics", [self.x, self.p, self.d],
+            [bodies, ends, columns, motion(0)],
+        )  # fmt: skip
+
+    def contact_margins(self) -> ca.Function:
+        """``(x, p, d) ->`` every pair's :func:`~.contact.capsule_margins_at` (obstacles x
+        capsules, positive where the pair cannot touch), inline from the poses alone."""
+        cs, par = self.chain_state, self._params()
+        platform = contact.BodyMotion(cs.rw[0], cs.pw[0], cs.w[0], cs.v[0])
+        points, pairs = self._capsule_points(cs)
+        margins = SX.zeros(self.top.n_obstacles, len(self.capsules))
+        for o, ((shape, frame), ob) in enumerate(zip(self.top.obstacles, par["obstacles"],
+                                                     strict=True)):  # fmt: skip
+            c, rot = contact.obstacle_in_world(frame, ob["position"], ob["rotation"], platform)
+            for k, m in enumerate(contact.capsule_margins_at(shape, points, pairs, c, rot,
+                                                             ob["size"])):  # fmt: skip
+                margins[o, k] = m
+        return ca.Function("ropearm_contact_margins", [self.x, self.p, self.d], [margins])
 
     def _expansion_ode(self) -> ca.Function:
         """xdot of the expansion formulation: M a = b + G^T lambda, G a = stabilisation."""
