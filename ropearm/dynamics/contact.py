@@ -19,7 +19,9 @@ along the normal is the same at its witness point and at the contact point (they
 along the normal).
 
 The last link carries two capsules (its own and the tip's): per obstacle only the deeper of
-the two is in contact (:func:`deeper_of`, :func:`kept_pairs`).
+the two is in contact (:func:`kept_pairs`), so that one body never counts one penetration
+twice; the potential is then ``k max(delta_1, delta_2)^(n+1) / (n+1)``, the force still
+minus its gradient.
 
 Both graphs (:class:`~.contact_graph.ContactGraph` for the unrolled code,
 :class:`~.looped.model.LoopedModel`) map the kernels over the capsules, one call per
@@ -202,24 +204,6 @@ def pair_kernel(shape: str, frame: str) -> ca.Function:
     )
 
 
-def deeper_of(first: PairContact, second: PairContact) -> tuple[PairContact, PairContact]:
-    """Two pairs of one body and obstacle (the last link's capsule and the tip's) as one
-    contact at the deeper of the two: the other keeps its distance, normal and point but
-    loses its force and potential, so that a body never counts the same penetration twice.
-    The potential is then ``k max(delta_1, delta_2)^(n+1) / (n+1)``, the force still minus
-    its gradient. Works on SX and MX."""
-    second_deeper = second.distance < first.distance
-
-    def keep(pc: PairContact, kept) -> PairContact:
-        return pc._replace(
-            force=ca.if_else(kept, pc.force, 0 * pc.force),
-            normal_force=ca.if_else(kept, pc.normal_force, 0),
-            energy=ca.if_else(kept, pc.energy, 0),
-        )
-
-    return keep(first, ca.logic_not(second_deeper)), keep(second, second_deeper)
-
-
 # --- the right-hand side's kernel: a broad phase with a real branch ----------------------
 
 
@@ -338,7 +322,7 @@ def flagged_pair_kernel(shape: str, frame: str) -> ca.Function:
     touch, the wrenches are zero (as the law gives them there) and the distance is the bound;
     else the exact kernel runs and the distance is exact. So ``distance < 0`` exactly when
     the pair penetrates, which is all the merge of the last link's and the tip's pairs
-    (:func:`deeper_of`) needs."""
+    (:func:`kept_pairs`) needs."""
     args = _kernel_inputs()[0]
     wrench, reaction, distance = pair_kernel(shape, frame)(*args)[:3]
     tag = f"{shape}_{frame}"
@@ -378,7 +362,8 @@ class CapsuleColumns(NamedTuple):
 
 def kept_pairs(distance, n_capsules: int):
     """1 for every capsule's pair with one obstacle (``distance``: 1 x capsules), but of the
-    last link's and the tip's only the deeper one (:func:`deeper_of`)."""
+    last link's and the tip's only the deeper one: the other keeps its distance but loses its
+    force and potential."""
     tip_deeper = distance[n_capsules - 1] < distance[n_capsules - 2]
     return ca.horzcat(ca.MX.ones(1, n_capsules - 2), ca.logic_not(tip_deeper), tip_deeper)
 
@@ -507,7 +492,6 @@ __all__ = [
     "closest",
     "contact_law",
     "contact_outputs",
-    "deeper_of",
     "flagged_pair_kernel",
     "friction_gain",
     "kept_pairs",

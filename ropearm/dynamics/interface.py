@@ -1,20 +1,24 @@
 """What every expression graph of a topology provides: :class:`SymbolicDynamics`.
 
-Two classes build the dynamics of a :class:`~ropearm.dynamics.topology.Topology` as a CasADi
-graph: :class:`~ropearm.dynamics.symbolic.SymbolicModel` (``unrolled``: one SX expression,
-every link written out) and :class:`~ropearm.dynamics.looped.model.LoopedModel` (``looped``:
-MX over SX kernels called in loops). Both declare this protocol (they subclass it), and the
-code generation (:func:`ropearm.codegen.build.generate_sources`), the analyses
+Three classes build the dynamics of a :class:`~ropearm.dynamics.topology.Topology` as a
+CasADi graph, picked by :func:`ropearm.dynamics.graphs.expression_graph`:
+:class:`~ropearm.dynamics.symbolic.SymbolicModel` (``unrolled``: one SX expression, every
+link written out), :class:`~ropearm.dynamics.contact_graph.ContactGraph` (``unrolled`` with
+obstacles: that arm with its contacts as kernel calls, MX) and
+:class:`~ropearm.dynamics.looped.model.LoopedModel` (``looped``: MX over SX kernels called in
+loops, obstacles included). They declare this protocol (they subclass it), and the code
+generation (:func:`ropearm.codegen.build.generate_sources`), the analyses
 (:func:`ropearm.compiled.analysis_graph`: vibration analysis, linearization, the FMU's
 dependencies) and the planner use nothing else of them.
 
-For one topology the two expose the same functions (:meth:`functions`,
+For one topology they expose the same functions (:meth:`functions`,
 :meth:`analysis_functions`) with the same input and output names and sizes, except the size
 of the derived parameters ``d``, whose packing is each graph's own (only
 ``ropearm_derived`` makes it, and only the same graph's functions read it).
 
-Expressions are SX (unrolled) or MX (looped) in the graph's symbols ``x``, ``u``, ``p`` and
-``d``; :meth:`with_derived` turns one into an expression of ``(x, u, p)``.
+Expressions are SX (unrolled) or MX (looped, or with obstacles) in the graph's symbols
+``x``, ``u``, ``p`` and ``d``; :meth:`with_derived` turns one into an expression of
+``(x, u, p)``.
 """
 
 from __future__ import annotations
