@@ -182,7 +182,7 @@ def cmd_preset(args: argparse.Namespace) -> int:
         for name in sorted(PRESETS):
             desc = preset(name)
             print(
-                f"{name:10s} {desc.n_links} links, {len(desc.groups)} groups, "
+                f"{name:13s} {desc.n_links} links, {len(desc.groups)} groups, "
                 f"{desc.n_ropes} ropes: {desc.description}"
             )
         return 0
@@ -197,6 +197,9 @@ def cmd_preset(args: argparse.Namespace) -> int:
             f"  {desc.n_links} links in {len(desc.groups)} groups, {desc.n_ropes} ropes, "
             f"{2 * desc.n_links} joint angles"
         )
+        for o in desc.obstacles:
+            at = ", ".join(f"{v:g}" for v in o.position_m)
+            print(f"  obstacle {o.name}: {o.shape}, {o.frame}-fixed at ({at}) m")
         print("  (use --json for the full description)")
     return 0
 

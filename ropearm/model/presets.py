@@ -1,4 +1,5 @@
-"""Ready-made models: ``paper`` (MODEL.md, 5 x 6 links, 15 ropes) and ``small`` (2 x 3 links).
+"""Ready-made models: ``paper`` (MODEL.md, 5 x 6 links, 15 ropes), ``small`` (2 x 3 links) and
+``panel-release`` (the paper arm before MODEL.md section 7's gap, :mod:`.scenes`).
 
 :func:`rope_arm` generates the reference layout for any size: groups of identical links,
 connecting ropes inside every group, and ``ropes_per_group`` driving ropes per group, rope
@@ -16,6 +17,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 
+from . import scenes
 from .description import (
     ConnectingRope,
     DrivingRope,
@@ -162,7 +164,17 @@ def small() -> ModelDescription:
     )
 
 
-PRESETS: dict[str, Callable[[], ModelDescription]] = {"paper": paper, "small": small}
+def panel_release() -> ModelDescription:
+    """MODEL.md section 7's mission scene: the paper arm before the satellite's gap
+    (:mod:`ropearm.model.scenes`)."""
+    return scenes.panel_release(paper())
+
+
+PRESETS: dict[str, Callable[[], ModelDescription]] = {
+    "paper": paper,
+    "small": small,
+    "panel-release": panel_release,
+}
 
 
 def preset(name: str) -> ModelDescription:
