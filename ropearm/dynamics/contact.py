@@ -355,6 +355,17 @@ class CapsuleColumns(NamedTuple):
     obstacles: ca.MX
     platform: tuple
 
+    @classmethod
+    def of_kinematics(cls, bodies, ends, obstacles, platform) -> CapsuleColumns:
+        """From :meth:`SymbolicModel.contact_kinematics`'s outputs: the capsules' bodies (18
+        x capsules), their ends and radii (7 x capsules), the obstacle columns and the
+        platform's motion (18)."""
+        return cls(
+            bodies[0:9, :], bodies[9:12, :], bodies[12:15, :], bodies[15:18, :],
+            ends[0:3, :], ends[3:6, :], ends[6, :], obstacles,
+            (platform[0:9], platform[9:12], platform[12:15], platform[15:18]),
+        )  # fmt: skip
+
     def kernel_args(self, o: int) -> list:
         return [self.rot, self.pos, self.w, self.v, self.a, self.b, self.r,
                 self.obstacles[:, o], *self.platform]  # fmt: skip

@@ -83,11 +83,7 @@ class ContactGraph(SymbolicDynamics):
     def _capsule_columns(self) -> contact.CapsuleColumns:
         """The kernels' inputs from the arm's kinematics (SX, one call)."""
         bodies, ends, columns, pl = self.arm.contact_kinematics()(self.x, self.p, self.d)
-        return contact.CapsuleColumns(
-            bodies[0:9, :], bodies[9:12, :], bodies[12:15, :], bodies[15:18, :],
-            ends[0:3, :], ends[3:6, :], ends[6, :], columns,
-            (pl[0:9], pl[9:12], pl[12:15], pl[15:18]),
-        )  # fmt: skip
+        return contact.CapsuleColumns.of_kinematics(bodies, ends, columns, pl)
 
     def _ode_wrenches(self) -> MX:
         """The contact wrenches of the exported right-hand side: one branch in the C on every
@@ -99,11 +95,7 @@ class ContactGraph(SymbolicDynamics):
                                                            strict=True))  # fmt: skip
         margins = MX.sym("margins", self.top.n_obstacles, self.top.n_capsules)
         bodies, ends, columns, pl = arm.contact_kinematics()(x, p, d)
-        cols = contact.CapsuleColumns(
-            bodies[0:9, :], bodies[9:12, :], bodies[12:15, :], bodies[15:18, :],
-            ends[0:3, :], ends[3:6, :], ends[6, :], columns,
-            (pl[0:9], pl[9:12], pl[12:15], pl[15:18]),
-        )  # fmt: skip
+        cols = contact.CapsuleColumns.of_kinematics(bodies, ends, columns, pl)
         w = self._node_wrenches(*contact.capsule_wrenches(self.top.obstacles, cols, margins))
         near = ca.Function("ropearm_contact_near", [x, p, d, margins], [w])
         far = ca.Function("ropearm_contact_far", [x, p, d, margins], [MX.zeros(w.shape)])
