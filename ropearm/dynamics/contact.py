@@ -171,6 +171,20 @@ def pair_contact(
 OBSTACLE_COLUMN = 3 + 9 + 3 + len(LAW)
 
 
+def obstacle_columns(par: dict, n_obstacles: int):
+    """Every obstacle's :data:`OBSTACLE_COLUMN` (one column each, SX or MX) from the
+    parameter blocks ``obstacles.*`` (as :meth:`Layout.unpack` gives them)."""
+    return ca.horzcat(*[
+        ca.vertcat(
+            par["obstacles.position"][3 * o : 3 * o + 3],
+            par["obstacles.rotation"][9 * o : 9 * o + 9],
+            par["obstacles.size"][3 * o : 3 * o + 3],
+            *(par[f"obstacles.{law}"][o] for law in LAW),
+        )
+        for o in range(n_obstacles)
+    ])  # fmt: skip
+
+
 def obstacle_of_column(col: SX) -> dict:
     """The obstacle parameters of :func:`pair_contact` from a :data:`OBSTACLE_COLUMN`."""
     out = {
@@ -430,20 +444,29 @@ def capsule_pairs(obstacles: tuple, cols: CapsuleColumns) -> dict[str, ca.MX]:
     """Every pair exactly (the outputs): :func:`pair_kernel` mapped over the capsules, once
     per obstacle, the last link's and the tip's merged. One row per obstacle and one column
     per capsule: ``distance``, ``normal`` (force), ``energy``; three rows per obstacle:
-    ``point``, ``force``."""
+    ``point``, ``force``; and the exact wrenches summed over the obstacles,
+    ``capsule_wrench`` (6 x capsules) and ``platform_wrench`` (6), as
+    :func:`capsule_wrenches` gives them behind its broad phases."""
     nc = cols.rot.shape[1]
     rows = {k: [] for k in ("distance", "point", "force", "normal", "energy")}
+    on_capsules, on_platform = ca.MX.zeros(6, nc), ca.MX.zeros(6, 1)
     for o, (shape, frame) in enumerate(obstacles):
-        _w, _r, d, point, force, normal, energy = pair_kernel(shape, frame).map(nc)(
+        wrench, reaction, d, point, force, normal, energy = pair_kernel(shape, frame).map(nc)(
             *cols.kernel_args(o)
         )
         kept = kept_pairs(d, nc)
+        on_capsules = on_capsules + wrench * ca.repmat(kept, 6, 1)
+        on_platform = on_platform + ca.sum2(reaction * ca.repmat(kept, 6, 1))
         rows["distance"].append(d)
         rows["point"].append(point)
         rows["force"].append(force * ca.repmat(kept, 3, 1))
         rows["normal"].append(normal * kept)
         rows["energy"].append(energy * kept)
-    return {k: ca.vertcat(*v) for k, v in rows.items()}
+    return {
+        **{k: ca.vertcat(*v) for k, v in rows.items()},
+        "capsule_wrench": on_capsules,
+        "platform_wrench": on_platform,
+    }
 
 
 def contact_outputs(obstacles: tuple, rows: dict[str, ca.MX]) -> dict[str, ca.MX]:
@@ -506,6 +529,7 @@ __all__ = [
     "flagged_pair_kernel",
     "friction_gain",
     "kept_pairs",
+    "obstacle_columns",
     "obstacle_in_world",
     "obstacle_wrench_kernel",
     "pair_contact",

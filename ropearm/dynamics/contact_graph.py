@@ -17,7 +17,12 @@ from __future__ import annotations
 import casadi as ca
 
 from . import contact
-from .exports import ARG_NAMES, exported_functions, saddle_point_accelerations
+from .exports import (
+    ARG_NAMES,
+    analysis_functions_mx,
+    exported_functions,
+    saddle_point_accelerations,
+)
 from .interface import SymbolicDynamics
 from .layout import input_layout, output_layout, parameter_layout, state_layout
 from .outputs import check_expressions
@@ -55,7 +60,9 @@ class ContactGraph(SymbolicDynamics):
         self.derived = ca.Function("ropearm_derived", [arm.p], [arm.d_expr], ["p"], ["d"])
         self._columns = self._capsule_columns()
         self.contacts = contact.capsule_pairs(top.obstacles, self._columns)
-        self.exact_w = exact_w = self._node_wrenches(*self._exact_wrenches())
+        self.exact_w = exact_w = self._node_wrenches(
+            self.contacts["capsule_wrench"], self.contacts["platform_wrench"]
+        )
         self.ode_w = self._ode_wrenches()
         values = self._arm_function(ARM_VALUES)(*self._arm_args(exact_w))
         v = dict(zip(ARM_VALUES, values, strict=True))
@@ -102,19 +109,6 @@ class ContactGraph(SymbolicDynamics):
         branch = ca.Function.if_else("ropearm_contact", far, near)
         m = arm.contact_margins()(self.x, self.p, self.d)
         return branch(ca.mmin(m) > 0, self.x, self.p, self.d, m)
-
-    def _exact_wrenches(self) -> tuple[MX, MX]:
-        """The capsules' wrenches and the platform's reaction from the exact kernels."""
-        nc = self.top.n_capsules
-        on_capsules, on_platform = MX.zeros(6, nc), MX.zeros(6, 1)
-        for o, (shape, frame) in enumerate(self.top.obstacles):
-            wrench, reaction, d = contact.pair_kernel(shape, frame).map(nc)(
-                *self._columns.kernel_args(o)
-            )[:3]
-            kept = ca.repmat(contact.kept_pairs(d, nc), 6, 1)
-            on_capsules = on_capsules + wrench * kept
-            on_platform = on_platform + ca.sum2(reaction * kept)
-        return on_capsules, on_platform
 
     def _node_wrenches(self, on_capsules: MX, on_platform: MX) -> MX:
         """The capsules' wrenches and the platform's reaction as the arm's ``contact_w`` (6
@@ -189,24 +183,9 @@ class ContactGraph(SymbolicDynamics):
         return exported_functions(self, self.derived, ode, jvp_of_ode=True)
 
     def analysis_functions(self) -> dict[str, ca.Function]:
-        """Functions of (x, u, p) (the derived parameters computed inside), exact contact."""
-        exprs = {
-            "outputs": self.y,
-            "joint_forces": self.joint_forces,
-            "rope_wrenches": self.rope_wrenches,
-            "kinetic_energy": self.kinetic_energy,
-            "potential_energy": self.potential_energy,
-            "xdot": self.xdot,
-            "qdd": self.qdd,
-        }
-        inner = ca.Function("inner", [self.x, self.u, self.p, self.d], list(exprs.values()))
-        x, u, p = (MX.sym(n, s.shape) for n, s in zip("xup", (self.x, self.u, self.p),
-                                                      strict=True))  # fmt: skip
-        values = inner(x, u, p, self.derived(p))
-        return {
-            k: ca.Function(f"ropearm_{k}", [x, u, p], [v], ["x", "u", "p"], [k])
-            for k, v in zip(exprs, values, strict=True)
-        }
+        """Functions of (x, u, p) (the derived parameters computed inside), exact contact
+        (:func:`~.exports.analysis_functions_mx`)."""
+        return analysis_functions_mx(self)
 
 
 __all__ = ["ContactGraph"]

@@ -54,3 +54,26 @@ def exported_functions(
             ["jdx"],
         )
     return out
+
+
+def analysis_functions_mx(graph) -> dict[str, ca.Function]:
+    """``ropearm_<name>(x, u, p)`` of an MX graph (looped, or unrolled with obstacles) for
+    every :data:`~.interface.ANALYSIS` expression, the derived parameters computed inside by
+    the graph's ``derived`` function (one evaluation of the graph for all of them)."""
+    exprs = {
+        "outputs": graph.y,
+        "joint_forces": graph.joint_forces,
+        "rope_wrenches": graph.rope_wrenches,
+        "kinetic_energy": graph.kinetic_energy,
+        "potential_energy": graph.potential_energy,
+        "xdot": graph.xdot,
+        "qdd": graph.qdd,
+    }
+    inner = ca.Function("inner", [graph.x, graph.u, graph.p, graph.d], list(exprs.values()))
+    x, u, p = (ca.MX.sym(n, s.shape) for n, s in zip("xup", (graph.x, graph.u, graph.p),
+                                                     strict=True))  # fmt: skip
+    values = inner(x, u, p, graph.derived(p))
+    return {
+        k: ca.Function(f"ropearm_{k}", [x, u, p], [v], ["x", "u", "p"], [k])
+        for k, v in zip(exprs, values, strict=True)
+    }

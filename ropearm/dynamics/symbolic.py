@@ -424,11 +424,7 @@ class SymbolicModel(SymbolicDynamics):
 
         bodies = ca.horzcat(*[motion(node) for node, _a, _b, _r in self.capsules])
         ends = ca.horzcat(*[ca.vertcat(a, b, r) for _node, a, b, r in self.capsules])
-        columns = ca.horzcat(*[
-            ca.vertcat(o["position"], ca.reshape(o["rotation"].T, 9, 1), o["size"],
-                       *(o[law] for law in contact.LAW))
-            for o in par["obstacles"]
-        ])  # fmt: skip
+        columns = contact.obstacle_columns(par, self.top.n_obstacles)
         return ca.Function(
             "ropearm_contact_kinematics", [self.x, self.p, self.d],
             [bodies, ends, columns, motion(0)],

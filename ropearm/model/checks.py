@@ -132,6 +132,17 @@ def sequence(field: str, value: Any, *, min_len: int = 0) -> Sequence[Any]:
     return value
 
 
+def number_or_list(field: str, value: Any, n: int, what: str, **bounds: Any) -> tuple[float, ...]:
+    """``n`` numbers within ``bounds`` (as :func:`number`): one number for all of them, or a
+    list of exactly ``n`` (``what`` says which, for the message)."""
+    if isinstance(value, (int, float, np.floating, np.integer)) and not isinstance(value, bool):
+        return (number(field, value, **bounds),) * n
+    items = sequence(field, value)
+    if len(items) != n:
+        raise ModelError(field, f"must be a number or a list of {what}, got {len(items)}")
+    return tuple(number(f"{field}[{i}]", v, **bounds) for i, v in enumerate(items))
+
+
 def choice(field: str, value: Any, allowed: Sequence[str]) -> str:
     if value not in allowed:
         raise ModelError(field, f"must be one of {list(allowed)}, got {value!r}")

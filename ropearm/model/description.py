@@ -276,20 +276,10 @@ class DrivingRope:
             RopePoint.parse(p, f"{path}.points[{i}]", n_bodies) for i, p in enumerate(pts)
         )
         n_int = len(points) - 2
-        fr = d.get("friction", 0.0)
-        if isinstance(fr, (int, float)) and not isinstance(fr, bool):
-            friction = (ck.number(f"{path}.friction", fr, lo=0.0),) * n_int
-        else:
-            fr = ck.sequence(f"{path}.friction", fr)
-            if len(fr) != n_int:
-                raise ModelError(
-                    f"{path}.friction",
-                    f"must be a number or a list of "
-                    f"len(points) - 2 = {n_int} numbers, got {len(fr)}",
-                )
-            friction = tuple(
-                ck.number(f"{path}.friction[{i}]", v, lo=0.0) for i, v in enumerate(fr)
-            )
+        friction = ck.number_or_list(
+            f"{path}.friction", d.get("friction", 0.0), n_int,
+            f"len(points) - 2 = {n_int} numbers", lo=0.0,
+        )  # fmt: skip
         youngs = ck.number(
             f"{path}.youngs_modulus_pa", d["youngs_modulus_pa"], lo=0.0, lo_open=True
         )

@@ -55,6 +55,17 @@ def unit_quaternion(field: str, value: Any) -> tuple[float, float, float, float]
     return tuple(float(v) for v in q / norm)  # type: ignore[return-value]
 
 
+#: every contact parameter's allowed range: (lower bound, lower bound excluded, upper bound)
+CONTACT_BOUNDS: dict[str, tuple[float, bool, float]] = {
+    "stiffness_n_per_m_n": (0.0, True, 1e15),
+    "exponent": (1.0, False, 3.0),
+    "damping_s_per_m": (0.0, False, 1e4),
+    "friction": (0.0, False, 10.0),
+    "velocity_eps_m_s": (0.0, True, 10.0),
+    "reference_force_n": (0.0, True, 1e9),
+}
+
+
 @dataclass(frozen=True, slots=True)
 class ContactParameters:
     """The contact law of one obstacle with the arm (MODEL.md section 7).
@@ -74,51 +85,17 @@ class ContactParameters:
     velocity_eps_m_s: float = 1e-3
     reference_force_n: float = 10.0
 
-    FIELDS = (
-        "stiffness_n_per_m_n",
-        "exponent",
-        "damping_s_per_m",
-        "friction",
-        "velocity_eps_m_s",
-        "reference_force_n",
-    )
+    FIELDS = tuple(CONTACT_BOUNDS)
 
     @classmethod
     def parse(cls, d: Any, path: str) -> ContactParameters:
         d = ck.mapping(path, d, [], cls.FIELDS)
         default = cls()
-        num = ck.number
-        return cls(
-            stiffness_n_per_m_n=num(
-                f"{path}.stiffness_n_per_m_n",
-                d.get("stiffness_n_per_m_n", default.stiffness_n_per_m_n),
-                lo=0.0,
-                lo_open=True,
-                hi=1e15,
-            ),
-            exponent=num(f"{path}.exponent", d.get("exponent", default.exponent), lo=1.0, hi=3.0),
-            damping_s_per_m=num(
-                f"{path}.damping_s_per_m",
-                d.get("damping_s_per_m", default.damping_s_per_m),
-                lo=0.0,
-                hi=1e4,
-            ),
-            friction=num(f"{path}.friction", d.get("friction", default.friction), lo=0.0, hi=10.0),
-            velocity_eps_m_s=num(
-                f"{path}.velocity_eps_m_s",
-                d.get("velocity_eps_m_s", default.velocity_eps_m_s),
-                lo=0.0,
-                lo_open=True,
-                hi=10.0,
-            ),
-            reference_force_n=num(
-                f"{path}.reference_force_n",
-                d.get("reference_force_n", default.reference_force_n),
-                lo=0.0,
-                lo_open=True,
-                hi=1e9,
-            ),
-        )
+        return cls(**{
+            name: ck.number(f"{path}.{name}", d.get(name, getattr(default, name)), lo=lo,
+                            lo_open=lo_open, hi=hi)
+            for name, (lo, lo_open, hi) in CONTACT_BOUNDS.items()
+        })  # fmt: skip
 
     def to_dict(self) -> dict[str, Any]:
         return {name: getattr(self, name) for name in self.FIELDS}
@@ -242,19 +219,10 @@ class ArmGeometry:
         radius = d.get("link_radius_m")
         links = None
         if radius is not None:
-            if isinstance(radius, (int, float)) and not isinstance(radius, bool):
-                radius = [radius] * n_links
-            radius = ck.sequence(f"{path}.link_radius_m", radius)
-            if len(radius) != n_links:
-                raise ModelError(
-                    f"{path}.link_radius_m",
-                    f"must be a number or a list of one radius per link ({n_links}), "
-                    f"got {len(radius)}",
-                )
-            links = tuple(
-                ck.number(f"{path}.link_radius_m[{i}]", r, lo=0.0, lo_open=True, hi=10.0)
-                for i, r in enumerate(radius)
-            )
+            links = ck.number_or_list(
+                f"{path}.link_radius_m", radius, n_links, f"one radius per link ({n_links})",
+                lo=0.0, lo_open=True, hi=10.0,
+            )  # fmt: skip
         tip = d.get("tip_radius_m")
         return cls(
             link_radius_m=links,

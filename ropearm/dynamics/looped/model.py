@@ -18,7 +18,12 @@ import numpy as np
 from .. import contact, steps
 from .. import diagnostics as diag
 from .. import spatial as sp
-from ..exports import ARG_NAMES, exported_functions, saddle_point_accelerations
+from ..exports import (
+    ARG_NAMES,
+    analysis_functions_mx,
+    exported_functions,
+    saddle_point_accelerations,
+)
 from ..interface import SymbolicDynamics
 from ..layout import input_layout, output_layout, parameter_layout, state_layout
 from ..outputs import check_expressions
@@ -262,15 +267,6 @@ class LoopedModel(SymbolicDynamics):
         )  # fmt: skip
         return ca.horzcat(platform, MX.zeros(6, n - 1), last)
 
-    def _obstacle_column(self, par: dict, o: int) -> MX:
-        """Obstacle ``o``'s :data:`~..contact.OBSTACLE_COLUMN` from the parameters."""
-        return ca.vertcat(
-            par["obstacles.position"][3 * o : 3 * o + 3],
-            par["obstacles.rotation"][9 * o : 9 * o + 9],
-            par["obstacles.size"][3 * o : 3 * o + 3],
-            *(par[f"obstacles.{law}"][o] for law in contact.LAW),
-        )
-
     def _capsule_columns(self, par: dict) -> contact.CapsuleColumns:
         """The contact kernels' inputs (:class:`~..contact.CapsuleColumns`): the links'
         capsules, then the tip's on the last link."""
@@ -278,7 +274,7 @@ class LoopedModel(SymbolicDynamics):
         bodies = [*range(1, n + 1), n]
         a = ca.horzcat(MX.zeros(3, n), self.tip_origin - ca.vertcat(0, 0, par["arm.tip_length"]))
         b = ca.horzcat(ca.vertcat(MX.zeros(2, n), par["links.length"].T), self.tip_origin)
-        columns = ca.horzcat(*[self._obstacle_column(par, o) for o in range(self.top.n_obstacles)])
+        columns = contact.obstacle_columns(par, self.top.n_obstacles)
         platform = (self.rw[:, 0], self.pw[:, 0], self.w[:, 0], self.v[:, 0])
         return contact.CapsuleColumns(
             self.rw[:, bodies], self.pw[:, bodies], self.w[:, bodies], self.v[:, bodies], a, b,
@@ -517,21 +513,6 @@ class LoopedModel(SymbolicDynamics):
 
     def analysis_functions(self) -> dict[str, ca.Function]:
         """Functions of (x, u, p) for analysis and tests (the derived parameters computed
-        inside), as :meth:`SymbolicModel.analysis_functions`."""
-        exprs = {
-            "outputs": self.y,
-            "joint_forces": self.joint_forces,
-            "rope_wrenches": self.rope_wrenches,
-            "kinetic_energy": self.kinetic_energy,
-            "potential_energy": self.potential_energy,
-            "xdot": self.xdot,
-            "qdd": self.qdd,
-        }
-        inner = ca.Function("inner", [self.x, self.u, self.p, self.d], list(exprs.values()))
-        x, u, p = (MX.sym(n, s.shape) for n, s in zip("xup", (self.x, self.u, self.p),
-                                                      strict=True))  # fmt: skip
-        values = inner(x, u, p, self.derived(p))
-        return {
-            k: ca.Function(f"ropearm_{k}", [x, u, p], [v], ["x", "u", "p"], [k])
-            for k, v in zip(exprs, values, strict=True)
-        }
+        inside), as :meth:`SymbolicModel.analysis_functions`
+        (:func:`~..exports.analysis_functions_mx`)."""
+        return analysis_functions_mx(self)
